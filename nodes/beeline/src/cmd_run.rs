@@ -12,7 +12,7 @@ use crate::export::{self, RunMessages};
 use crate::session::{Recording, Session};
 use anyhow::{bail, Context};
 use beeline_msgs::ros::EventPacket;
-use beeline_runtime::bag::{BagReader, BagWriter, BagWriterOptions};
+use beeline_runtime::bag::{BagReader, BagWriter, BagWriterOptions, TopicQos, TopicSpec};
 use beeline_runtime::launch::LaunchPlan;
 use beeline_runtime::node::NodeRegistry;
 use beeline_runtime::replay::{RecordedMessage, RecordedTopic, ReplayGraph};
@@ -268,11 +268,26 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
         .run(input, &mut writer, &mut on_progress)
         .context("the pipeline failed")?;
     progress.finish();
+    // The replay's messages are read back from the flushed (not yet finished) MCAP file,
+    // so the viewer topics built from them go into the same bag.
+    writer
+        .flush()
+        .with_context(|| format!("cannot flush {}", bag_dir.display()))?;
+    let messages = RunMessages::read(writer.mcap_path())?;
+    let (model, _) = beeline_colmap::read_model(&session.colmap)
+        .with_context(|| format!("cannot read the COLMAP model {}", session.colmap.display()))?;
+    let world_scale = messages
+        .similarity
+        .as_ref()
+        .map(|s| 1.0 / s.scale)
+        .unwrap_or(1.0);
+    let cloud = export::world_cloud(&model, world_scale);
+    let tracks = export::track_series(&messages, offset_ns);
+    write_viewer_topics(&mut writer, &messages, &cloud, &tracks)?;
     writer
         .finish()
         .with_context(|| format!("cannot finish {}", bag_dir.display()))?;
 
-    let messages = RunMessages::read(&bag_dir)?;
     let write = |name: &str, contents: String| -> anyhow::Result<()> {
         let path = args.out.join(name);
         std::fs::write(&path, contents).with_context(|| format!("cannot write {}", path.display()))
@@ -323,18 +338,53 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
             headline.push((format!("dropped by {node}"), format!("{count} ({reason})")));
         }
     }
+    let insect_points = export::insect_points_world(&messages, offset_ns);
     write_scene_outputs(
-        &args.out, &session, &messages, offset_ns, &headline, &run_json,
+        &args.out,
+        &messages,
+        &cloud,
+        &tracks,
+        &insect_points,
+        &headline,
+        &run_json,
     )?;
     Ok(RunSummary { headline })
+}
+
+/// The viewer topics (world-frame cloud, trajectories, flowers, marker boxes, camera
+/// frames) into the run's bag, after the replay's messages.
+fn write_viewer_topics(
+    writer: &mut BagWriter,
+    messages: &RunMessages,
+    cloud: &[export::ply::ColouredPoint],
+    tracks: &[export::figures::TrackSeries],
+) -> anyhow::Result<()> {
+    let viewer = export::viewer::viewer_messages(messages, cloud, tracks)
+        .context("cannot encode the viewer topics")?;
+    for m in viewer {
+        let spec = TopicSpec::new(
+            m.topic,
+            m.type_name,
+            m.schema_text,
+            TopicQos::ReliableTransientLocal,
+        );
+        let handle = writer
+            .add_topic(&spec)
+            .with_context(|| format!("cannot add the viewer topic {}", m.topic))?;
+        writer
+            .write(handle, m.stamp_ns.max(0) as u64, &m.cdr)
+            .with_context(|| format!("cannot write the viewer topic {}", m.topic))?;
+    }
+    Ok(())
 }
 
 /// scene.ply, scene_points.ply, figures/*.png and report.html.
 fn write_scene_outputs(
     out: &Path,
-    session: &Session,
     messages: &RunMessages,
-    offset_ns: i64,
+    cloud: &[export::ply::ColouredPoint],
+    tracks: &[export::figures::TrackSeries],
+    insect_points: &[(f64, [f64; 3])],
     headline: &[(String, String)],
     run_json: &serde_json::Value,
 ) -> anyhow::Result<()> {
@@ -344,27 +394,17 @@ fn write_scene_outputs(
     };
     let stage = |what: &str| eprintln!("beeline run: writing {what}");
     stage("scene.ply and scene_points.ply");
-    let (model, _) = beeline_colmap::read_model(&session.colmap)
-        .with_context(|| format!("cannot read the COLMAP model {}", session.colmap.display()))?;
-    let world_scale = messages
-        .similarity
-        .as_ref()
-        .map(|s| 1.0 / s.scale)
-        .unwrap_or(1.0);
-    let cloud = export::world_cloud(&model, world_scale);
-    let tracks = export::track_series(messages, offset_ns);
-    let polylines = export::track_polylines(&tracks);
+    let polylines = export::track_polylines(tracks);
     write_bytes(
         "scene.ply",
-        &export::ply::scene_ply(&cloud, &polylines, true),
+        &export::ply::scene_ply(cloud, &polylines, true),
     )?;
     write_bytes(
         "scene_points.ply",
-        &export::ply::scene_ply(&cloud, &polylines, false),
+        &export::ply::scene_ply(cloud, &polylines, false),
     )?;
 
     stage("figures/");
-    use export::figures::{scene_view_png, time_series_png, View};
     let ground_plane = messages
         .visits
         .as_ref()
@@ -375,37 +415,16 @@ fn write_scene_outputs(
     } else {
         "Z (M)"
     };
-    let figures: Vec<(String, String, Vec<u8>)> = vec![
-        (
-            "figures/top_view.png".into(),
-            "Trajectory points over the SfM cloud seen from above (world x, y), coloured by time"
-                .into(),
-            scene_view_png(&cloud, &tracks, View::Top),
-        ),
-        (
-            "figures/side_view.png".into(),
-            "The same from the side (world x, z)".into(),
-            scene_view_png(&cloud, &tracks, View::Side),
-        ),
-        (
-            "figures/altitude.png".into(),
-            "Altitude of each trajectory over time (label: trajectory id)".into(),
-            time_series_png(
-                &export::altitude_series(&tracks, ground_plane),
-                "ALTITUDE OVER TIME",
-                altitude_label,
-            ),
-        ),
-        (
-            "figures/speed.png".into(),
-            "Speed of each trajectory over time, from consecutive resampled points".into(),
-            time_series_png(
-                &export::speed_series(&tracks),
-                "SPEED OVER TIME",
-                "SPEED (M/S)",
-            ),
-        ),
-    ];
+    let altitude = export::altitude_series(tracks, ground_plane);
+    let speed = export::speed_series(tracks);
+    let figures = export::scenes::figures(&export::scenes::FigureInput {
+        cloud,
+        tracks,
+        points: insect_points,
+        visits: messages.visits.as_ref(),
+        altitude: (&altitude, altitude_label),
+        speed: &speed,
+    });
     let figures_dir = out.join("figures");
     std::fs::create_dir_all(&figures_dir)
         .with_context(|| format!("cannot create {}", figures_dir.display()))?;

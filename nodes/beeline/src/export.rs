@@ -3,9 +3,11 @@
 //! Each export says what it could not find instead of inventing it.
 
 use anyhow::Context;
+use beeline_msgs::depth::InsectPoints;
 use beeline_msgs::markers::{Marker3DArray, MarkerObservationArray};
 use beeline_msgs::registration::SimilarityTransform;
 use beeline_msgs::registration_markers::{RegisteredMarker, RegisteredMarkerArray};
+use beeline_msgs::ros::CameraInfo;
 use beeline_msgs::tracks::Trajectory;
 use beeline_msgs::visits::VisitSummary;
 use beeline_msgs::{from_cdr, RosMessage};
@@ -25,6 +27,9 @@ pub mod topic {
     pub const REGISTERED_MARKERS: &str = "/registration/markers";
     pub const TRAJECTORIES: &str = "/trajectories";
     pub const VISITS: &str = "/visits/summary";
+    pub const LEFT_CAMERA_INFO: &str = "/left/camera_info";
+    pub const RIGHT_CAMERA_INFO: &str = "/right/camera_info";
+    pub const INSECT_POINTS: &str = "/insect_points";
 }
 
 /// The last message of every topic the exports need, and all trajectories.
@@ -37,6 +42,10 @@ pub struct RunMessages {
     pub registered_markers: Option<RegisteredMarkerArray>,
     pub trajectories: Vec<Trajectory>,
     pub visits: Option<VisitSummary>,
+    pub left_camera_info: Option<CameraInfo>,
+    pub right_camera_info: Option<CameraInfo>,
+    /// Every 3D insect point of stereo_depth: (t_ns, event-frame position in m).
+    pub insect_points: Vec<(i64, [f64; 3])>,
 }
 
 fn decode<M: RosMessage>(topic: &str, data: &[u8]) -> anyhow::Result<M> {
@@ -44,7 +53,8 @@ fn decode<M: RosMessage>(topic: &str, data: &[u8]) -> anyhow::Result<M> {
 }
 
 impl RunMessages {
-    /// Reads them from the run's bag.
+    /// Reads them from the run's bag (a directory, or an MCAP file flushed but not yet
+    /// finished).
     pub fn read(bag: &Path) -> anyhow::Result<Self> {
         let reader =
             BagReader::open(bag).with_context(|| format!("cannot open {}", bag.display()))?;
@@ -57,6 +67,9 @@ impl RunMessages {
             topic::REGISTERED_MARKERS,
             topic::TRAJECTORIES,
             topic::VISITS,
+            topic::LEFT_CAMERA_INFO,
+            topic::RIGHT_CAMERA_INFO,
+            topic::INSECT_POINTS,
         ];
         for message in reader.messages() {
             let message = message.with_context(|| format!("cannot read {}", bag.display()))?;
@@ -73,6 +86,17 @@ impl RunMessages {
                 topic::REGISTERED_MARKERS => out.registered_markers = Some(decode(name, data)?),
                 topic::TRAJECTORIES => out.trajectories.push(decode(name, data)?),
                 topic::VISITS => out.visits = Some(decode(name, data)?),
+                topic::LEFT_CAMERA_INFO => out.left_camera_info = Some(decode(name, data)?),
+                topic::RIGHT_CAMERA_INFO => out.right_camera_info = Some(decode(name, data)?),
+                topic::INSECT_POINTS => {
+                    let points: InsectPoints = decode(name, data)?;
+                    out.insect_points.extend(points.points.iter().map(|p| {
+                        (
+                            p.t_ns,
+                            [f64::from(p.x_m), f64::from(p.y_m), f64::from(p.z_m)],
+                        )
+                    }));
+                }
                 _ => {}
             }
         }
@@ -368,6 +392,8 @@ pub fn headline(messages: &RunMessages) -> BTreeMap<&'static str, String> {
 pub mod figures;
 pub mod ply;
 pub mod report;
+pub mod scenes;
+pub mod viewer;
 
 /// The SfM model's points in the world frame (m): `world_scale` m per SfM unit (1 when
 /// no registration exists; the points then stay in SfM units).
@@ -406,6 +432,26 @@ pub fn track_series(messages: &RunMessages, time_zero_ns: i64) -> Vec<figures::T
                     ((p.t_ns - time_zero_ns) as f64 * 1e-9, [v.x, v.y, v.z])
                 })
                 .collect(),
+        })
+        .collect()
+}
+
+/// Every 3D insect point of stereo_depth in the world frame (the event frame without a
+/// registration): (t_s from `time_zero_ns`, position in m), in bag order.
+pub fn insect_points_world(messages: &RunMessages, time_zero_ns: i64) -> Vec<(f64, [f64; 3])> {
+    let world = messages
+        .similarity
+        .as_ref()
+        .map(WorldFromEvent::from_similarity);
+    messages
+        .insect_points
+        .iter()
+        .map(|(t_ns, p)| {
+            let v = match world {
+                Some(w) => w.apply(p[0], p[1], p[2]),
+                None => Vector3::from(*p),
+            };
+            ((t_ns - time_zero_ns) as f64 * 1e-9, [v.x, v.y, v.z])
         })
         .collect()
 }
