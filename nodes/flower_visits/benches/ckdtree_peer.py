@@ -2,7 +2,8 @@
 
 Reads the points and query centres the Rust bench wrote (little-endian f64 triples),
 builds a cKDTree and answers the same single radius queries one at a time; prints one
-JSON line with the build time, the per-query times' median and the neighbour count.
+JSON line with the build time, the per-query times' median, the mean CPU time of the
+thread per query and the neighbour count.
 """
 import json
 import sys
@@ -21,14 +22,17 @@ def main():
     build_s = time.perf_counter() - start
     times = []
     neighbours = 0
+    cpu_start = time.thread_time()
     for centre in centres:
         start = time.perf_counter()
         hits = tree.query_ball_point(centre, radius_m)
         times.append(time.perf_counter() - start)
         neighbours += len(hits)
+    cpu_s = time.thread_time() - cpu_start
     print(json.dumps({
         "build_s": build_s,
         "median_query_us": float(np.median(times)) * 1e6,
+        "mean_query_cpu_us": cpu_s / len(centres) * 1e6,
         "mean_neighbours": neighbours / len(centres),
     }))
 

@@ -12,6 +12,7 @@ use beeline_msgs::tracks::{Trajectory, TrajectoryPoint};
 use beeline_msgs::visits::QueryVisitsRequest;
 use beeline_runtime::node::{Input, Node, NodeConfig, Outbox};
 use beeline_runtime::params::ParamSet;
+use flower_visits::core::grid::{GridIndex, GRID_CELL_M};
 use flower_visits::core::index::PointIndex;
 use flower_visits::core::tracks::{TrackPoint, TrackStore};
 use flower_visits::{FlowerVisits, VisitsConfig};
@@ -65,6 +66,13 @@ fn flights() -> Vec<Vec<TrackPoint>> {
         .collect()
 }
 
+/// Nanoseconds this thread has been on a core (Linux scheduler account): on the shared,
+/// busy machine the wall clock also counts time the core spent on other jobs.
+fn thread_cpu_ns() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    text.split_whitespace().next()?.parse().ok()
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -87,32 +95,81 @@ fn main() {
         })
         .collect();
 
-    // Build: the store (index + trajectory arrays), as trajectories arrive.
+    // Build: the store (index + trajectory arrays), as trajectories arrive, each followed
+    // by a query's sorting of the new points.
     let start = Instant::now();
     let mut store = TrackStore::new();
     for (id, points) in flights.iter().enumerate() {
         store.add(id as u32, points).unwrap();
+        // As if a query came after every arrival: the worst case of the lazy sorting.
+        store.prepare_index();
     }
     let build_s = start.elapsed().as_secs_f64();
-    let start = Instant::now();
-    let mut index = PointIndex::new();
-    for p in flights.iter().flatten() {
-        index.add(p.position_m);
-    }
-    let index_build_s = start.elapsed().as_secs_f64();
-
-    // Single radius queries on the index alone (what cKDTree does).
-    let mut hits = Vec::new();
-    let mut neighbours = 0usize;
-    let mut query_us = Vec::with_capacity(QUERIES);
-    for c in &centres {
-        hits.clear();
+    let grid_with = |cell_m: f64| {
         let start = Instant::now();
-        index.within(c, RADIUS_M, &mut hits);
-        query_us.push(start.elapsed().as_secs_f64() * 1e6);
-        neighbours += hits.len();
+        let mut grid = GridIndex::with_cell_m(cell_m).unwrap();
+        for flight in &flights {
+            for p in flight {
+                grid.add(p.position_m);
+            }
+            grid.prepare();
+        }
+        (grid, start.elapsed().as_secs_f64())
+    };
+    let start = Instant::now();
+    let mut kiddo = PointIndex::new();
+    for p in flights.iter().flatten() {
+        kiddo.add(p.position_m);
     }
-    let median_query_us = median(query_us);
+    let kiddo_build_s = start.elapsed().as_secs_f64();
+
+    // Single radius queries on each index alone (what cKDTree does), each structure in a
+    // loop of its own so that none finds its memory evicted by another's.
+    let mut hits = Vec::new();
+    let time_queries = |within: &dyn Fn(&[f64; 3], &mut Vec<u32>), hits: &mut Vec<u32>| {
+        let mut us = Vec::with_capacity(QUERIES);
+        let mut found = 0usize;
+        let cpu_before = thread_cpu_ns();
+        for c in &centres {
+            hits.clear();
+            let start = Instant::now();
+            within(c, hits);
+            us.push(start.elapsed().as_secs_f64() * 1e6);
+            found += hits.len();
+        }
+        let cpu_us = match (cpu_before, thread_cpu_ns()) {
+            (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-3 / QUERIES as f64,
+            _ => f64::NAN,
+        };
+        (median(us), cpu_us, found)
+    };
+    let (median_kiddo_us, cpu_kiddo_us, _) =
+        time_queries(&|c, out| kiddo.within(c, RADIUS_M, out), &mut hits);
+    // cell edge → (build s, median µs); the grid of GRID_CELL_M first.
+    let mut grids = Vec::new();
+    let mut neighbours = 0usize;
+    for cell_m in [GRID_CELL_M, GRID_CELL_M / 2.0, GRID_CELL_M * 2.0] {
+        let (grid, build_s) = grid_with(cell_m);
+        let (us, cpu_us, found) = time_queries(&|c, out| grid.within(c, RADIUS_M, out), &mut hits);
+        // Untimed: the grid's answers are the KD-tree's.
+        let mut kiddo_hits = Vec::new();
+        for c in centres.iter().step_by(10) {
+            hits.clear();
+            kiddo_hits.clear();
+            grid.within(c, RADIUS_M, &mut hits);
+            kiddo.within(c, RADIUS_M, &mut kiddo_hits);
+            hits.sort_unstable();
+            kiddo_hits.sort_unstable();
+            assert_eq!(
+                hits, kiddo_hits,
+                "the grid and the KD-tree disagree at {c:?}"
+            );
+        }
+        neighbours = found;
+        grids.push((cell_m, build_s, us, cpu_us));
+    }
+    drop(kiddo);
+    let (_, grid_build_s, median_query_us, cpu_query_us) = grids[0];
 
     // Whole service requests: CDR request → query → visit segmentation → CDR response.
     let config = VisitsConfig::from_node_config(&NodeConfig {
@@ -160,6 +217,7 @@ fn main() {
     }
     let mut request_us = Vec::with_capacity(QUERIES);
     let mut visits = 0usize;
+    let cpu_before = thread_cpu_ns();
     for c in &centres {
         let request = QueryVisitsRequest {
             kind: QueryVisitsRequest::POSITION,
@@ -179,6 +237,10 @@ fn main() {
             beeline_msgs::from_cdr(&response).unwrap();
         visits += response.visits.len();
     }
+    let cpu_request_us = match (cpu_before, thread_cpu_ns()) {
+        (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-3 / QUERIES as f64,
+        _ => f64::NAN,
+    };
     let median_request_us = median(request_us);
 
     // scipy on the same points and centres.
@@ -218,26 +280,34 @@ fn main() {
         neighbours as f64 / QUERIES as f64,
         visits as f64 / QUERIES as f64
     );
-    println!("| what | build (s) | median per query (µs) |");
-    println!("|---|---|---|");
-    println!("| kiddo 5 index (PointIndex) | {index_build_s:.3} | {median_query_us:.1} |");
-    println!("| TrackStore (index + trajectory arrays) | {build_s:.3} | |");
-    println!("| whole QueryVisits request (CDR in, query, segmentation, CDR out) | | {median_request_us:.1} |");
+    println!("| what | build (s) | median per query, wall (µs) | mean per query, CPU time of the thread (µs) |");
+    println!("|---|---|---|---|");
+    println!("| grid index (GridIndex, {GRID_CELL_M} m cells, the node's; sorted after every trajectory) | {grid_build_s:.3} | {median_query_us:.1} | {cpu_query_us:.1} |");
+    for (cell_m, build_s, us, cpu_us) in &grids[1..] {
+        println!("| grid index with {cell_m} m cells | {build_s:.3} | {us:.1} | {cpu_us:.1} |");
+    }
+    println!("| kiddo 5 KD-tree (PointIndex) | {kiddo_build_s:.3} | {median_kiddo_us:.1} | {cpu_kiddo_us:.1} |");
+    println!("| TrackStore (index + trajectory arrays) | {build_s:.3} | | |");
+    println!("| whole QueryVisits request (CDR in, query, segmentation, CDR out) | | {median_request_us:.1} | {cpu_request_us:.1} |");
     match scipy {
         Some(s) => {
             let scipy_query = s["median_query_us"].as_f64().unwrap_or(f64::NAN);
+            let scipy_cpu = s["mean_query_cpu_us"].as_f64().unwrap_or(f64::NAN);
             println!(
-                "| scipy cKDTree query_ball_point ({:.0} neighbours/query) | {:.3} | {scipy_query:.1} |",
+                "| scipy cKDTree query_ball_point ({:.0} neighbours/query) | {:.3} | {scipy_query:.1} | {scipy_cpu:.1} |",
                 s["mean_neighbours"].as_f64().unwrap_or(f64::NAN),
                 s["build_s"].as_f64().unwrap_or(f64::NAN),
             );
             println!(
-                "speed-up of the index over scipy (median single query): {:.2}×",
-                scipy_query / median_query_us
+                "speed-up over scipy (single query): grid {:.2}× wall (median), {:.2}× CPU (mean); kiddo {:.2}× wall, {:.2}× CPU",
+                scipy_query / median_query_us,
+                scipy_cpu / cpu_query_us,
+                scipy_query / median_kiddo_us,
+                scipy_cpu / cpu_kiddo_us
             );
         }
         None => println!(
-            "| scipy cKDTree | (not run: {} cannot import numpy and scipy) | |",
+            "| scipy cKDTree | (not run: {} cannot import numpy and scipy) | | |",
             python().display()
         ),
     }

@@ -5,6 +5,11 @@
 //! bucket's worth of identical points (a landed insect, a trajectory repeated by a
 //! client). The tree therefore holds each distinct position once; the points that share
 //! a position are chained behind its first point.
+//!
+//! It serves flower-head detection (single linkage over the SfM cloud, at whatever link
+//! distance the parameters give). The trajectories' points live in the grid of
+//! [`super::grid`] instead: for the visit radius it answers about 4× faster (the
+//! benchmark `query_latency` measures both on the same points).
 
 use kiddo::float::kdtree::KdTree;
 use kiddo::SquaredEuclidean;

@@ -2,6 +2,7 @@
 
 pub mod detect;
 pub mod flowers;
+pub mod grid;
 pub mod ground;
 pub mod index;
 pub mod query;

@@ -158,6 +158,7 @@ impl VisitEngine {
 
     /// Visits of every trajectory to `sphere`, labelled `flower_id`, unsorted.
     fn visits_to(&mut self, sphere: &Sphere, flower_id: u32, only: Option<u32>) -> Vec<Visit> {
+        self.store.prepare_index();
         let mut scratch = std::mem::take(&mut self.scratch);
         let mut visits = Vec::new();
         for (track, inside) in

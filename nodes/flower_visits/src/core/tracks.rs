@@ -1,7 +1,7 @@
 //! World-frame trajectories kept for queries: their points in arrays, every point in one
-//! [`PointIndex`].
+//! [`GridIndex`].
 
-use super::index::PointIndex;
+use super::grid::GridIndex;
 use std::collections::BTreeMap;
 
 /// One point of a world-frame trajectory.
@@ -84,14 +84,14 @@ pub struct Added {
     pub dropped_non_finite: usize,
 }
 
-/// Every trajectory received so far and the KD-tree over all their points.
+/// Every trajectory received so far and the grid index over all their points.
 #[derive(Debug, Default)]
 pub struct TrackStore {
     tracks: Vec<Track>,
     by_id: BTreeMap<u32, usize>,
     /// Point number → index into `tracks`.
     owner: Vec<u32>,
-    index: PointIndex,
+    index: GridIndex,
 }
 
 impl TrackStore {
@@ -163,6 +163,12 @@ impl TrackStore {
     /// Points stored over all trajectories.
     pub fn point_count(&self) -> usize {
         self.index.len()
+    }
+
+    /// Sorts the points added since the last call into the index's grid (queries are
+    /// faster after it; their answers are the same without it).
+    pub fn prepare_index(&mut self) {
+        self.index.prepare();
     }
 
     /// Every point within `radius_m` of `centre`, grouped by trajectory: for each
