@@ -116,9 +116,9 @@ fn print_demo_summary(paths: &DemoPaths, summary: &RunSummary) {
         println!("    {what}: {value}");
     }
     println!(
-        "  open {} in a browser, {} in Foxglove Studio or RViz, {} in CloudCompare",
+        "  open {} in a browser, {} in Foxglove Studio (layout: launch_yaml/foxglove/beeline.layout.json) or RViz (fixed frame world), {} in CloudCompare",
         paths.run_dir.join("report.html").display(),
-        paths.run_dir.join("bag").display(),
+        paths.run_dir.join("bag").join("bag_0.mcap").display(),
         paths.run_dir.join("scene.ply").display()
     );
 }

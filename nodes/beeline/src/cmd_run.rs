@@ -162,7 +162,10 @@ pub const RESULT_FILES: [(&str, &str); 11] = [
         "run.json",
         "time offset, messages per topic, dropped/rejected counts",
     ),
-    ("figures/", "top, side, altitude and speed plots (PNG)"),
+    (
+        "figures/",
+        "Figs. 13a/13b/14/16 top and oblique views, altitude, speed (PNG)",
+    ),
     (
         "report.html",
         "one self-contained page: summary, tables, figures",
