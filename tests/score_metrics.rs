@@ -21,6 +21,9 @@ const PRINT_TOLERANCE: f64 = 1e-5;
 const EXACT_TOLERANCE: f64 = 1e-12;
 /// Depth errors from f64 inputs through a division or two: rounding well under 1e-6.
 const DEPTH_TOLERANCE: f64 = 1e-6;
+/// trajectories.csv (6 decimals) mapped back through registration.json (rotation and
+/// translation with 6 decimals): ~1e-6 per coordinate, a few µm at 1-2 m from the origin.
+const ROUND_TRIP_TOLERANCE_M: f64 = 2e-5;
 /// acos near 1 turns the 6-decimal rounding of the truth rotation (~1e-7 per entry)
 /// into ~0.003°; 0.01° still catches any real rotation error.
 const ROTATION_TOLERANCE_DEG: f64 = 0.01;
@@ -124,6 +127,19 @@ fn score_of_the_truth_is_perfect_and_perturbations_show_up() {
     assert_eq!(t.matched, t.true_count);
     assert_eq!((t.identity_switches, t.merges, t.spurious), (0, 0, 0));
     assert!(t.error_m.unwrap().max < PRINT_TOLERANCE);
+    // The same trajectories mapped back through registration.json into the event frame
+    // are the event-frame truth where both cameras see the insect.
+    let Part::Scored(e) = &report.trajectories_event else {
+        panic!("event-frame trajectories not scored")
+    };
+    assert!(e.true_count >= 1, "{e:?}");
+    assert_eq!(e.true_count + e.unobservable, t.true_count);
+    assert_eq!(e.matched, e.true_count);
+    assert_eq!(
+        (e.identity_switches, e.merges, e.spurious, e.fragments),
+        (0, 0, 0, 0)
+    );
+    assert!(e.error_m.unwrap().max < ROUND_TRIP_TOLERANCE_M, "{e:?}");
     let Part::Scored(v) = &report.visits else {
         panic!("visits not scored")
     };
@@ -147,6 +163,12 @@ fn score_of_the_truth_is_perfect_and_perturbations_show_up() {
     };
     assert_eq!(t.matched, t.true_count);
     assert!((t.error_m.unwrap().median - 0.01).abs() < PRINT_TOLERANCE);
+    // A rotation keeps lengths: 1 cm in the world is 1 cm in the event frame.
+    let Part::Scored(e) = &report.trajectories_event else {
+        panic!()
+    };
+    assert_eq!(e.matched, e.true_count);
+    assert!((e.error_m.unwrap().median - 0.01).abs() < ROUND_TRIP_TOLERANCE_M);
 
     // 5 cm off: nothing matches, everything is spurious.
     let far = tempfile::tempdir().unwrap();
@@ -166,6 +188,69 @@ fn score_of_the_truth_is_perfect_and_perturbations_show_up() {
         written["trajectories"]["output_count"]
     );
     assert_eq!(written["segmentation"]["status"], "not_produced");
+    assert_eq!(written["trajectories_event"]["matched"], 0);
+
+    // No registration: trajectories.csv in the event frame (its header says so) is
+    // scored as it is; without that header it cannot be put in the event frame.
+    let event = tempfile::tempdir().unwrap();
+    let csv = std::fs::read_to_string(truth.join("trajectories_event.csv")).unwrap();
+    let body = csv.lines().skip(1).collect::<Vec<_>>().join("\n");
+    std::fs::write(
+        event.path().join("trajectories.csv"),
+        format!("# beeline trajectories: EVENT FRAME (left camera)\ntrajectory_id,t_s,x_m,y_m,z_m\n{body}\n"),
+    )
+    .unwrap();
+    let report = cmd_score::score(event.path(), &truth).unwrap();
+    let Part::Scored(e) = &report.trajectories_event else {
+        panic!("event-frame csv not scored")
+    };
+    assert_eq!(e.matched, e.true_count);
+    assert!(e.error_m.unwrap().max < PRINT_TOLERANCE);
+    std::fs::write(
+        event.path().join("trajectories.csv"),
+        format!("trajectory_id,t_s,x_m,y_m,z_m\n{body}\n"),
+    )
+    .unwrap();
+    let report = cmd_score::score(event.path(), &truth).unwrap();
+    assert!(matches!(
+        report.trajectories_event,
+        Part::NotProduced { .. }
+    ));
+}
+
+#[test]
+fn event_frame_counts_only_what_both_cameras_see() {
+    use beeline_sim::score::{score_trajectories_observed, TRAJECTORY_MIN_OBSERVABLE_S};
+    let line = |t0: f64, t1: f64| {
+        let n = ((t1 - t0) * 1000.0).round() as usize;
+        let t_s: Vec<f64> = (0..=n).map(|i| t0 + i as f64 * 1e-3).collect();
+        Track {
+            xyz_m: t_s.iter().map(|&t| [t, 0.0, 1.0]).collect(),
+            t_s,
+        }
+    };
+    // Truth 0 flies for 1 s, seen only in its second half; truth 1 is seen for 0.1 s.
+    let truth: Tracks = BTreeMap::from([(0, line(0.0, 1.0)), (1, line(5.0, 6.0))]);
+    let observable = BTreeMap::from([
+        (0, (0..=1000).map(|i| i >= 500).collect::<Vec<bool>>()),
+        (1, (0..=1000).map(|i| i < 100).collect::<Vec<bool>>()),
+    ]);
+    let all = BTreeMap::from([(0, vec![true; 1001]), (1, vec![true; 1001])]);
+    // The output follows the seen half of truth 0, plus a second piece of it (a fragment).
+    let output: Tracks = BTreeMap::from([(2, line(0.5, 1.0)), (3, line(0.2, 0.3))]);
+    let seen =
+        score_trajectories_observed(&truth, &observable, TRAJECTORY_MIN_OBSERVABLE_S, &output);
+    assert_eq!((seen.true_count, seen.unobservable), (1, 1));
+    assert_eq!(
+        (seen.matched, seen.identity_switches, seen.merges),
+        (1, 0, 0)
+    );
+    assert_eq!((seen.spurious, seen.fragments), (0, 1));
+    // Every sample counted: half of truth 0 is not covered and truth 1 not at all.
+    let every = score_trajectories_observed(&truth, &all, TRAJECTORY_MIN_OBSERVABLE_S, &output);
+    assert_eq!((every.true_count, every.matched), (2, 0));
+    // Between the piece at 0.2-0.3 s and the one from 0.5 s the cover changes id.
+    assert_eq!(every.identity_switches, 1);
 }
 
 #[test]
@@ -200,6 +285,8 @@ fn visits_split_trajectories_and_missing_markers() {
     let split: Tracks = BTreeMap::from([(3, line(0.0, 0.5)), (4, line(0.5005, 1.0))]);
     let s = score_trajectories(&truth, &split);
     assert_eq!((s.matched, s.identity_switches, s.spurious), (0, 1, 0));
+    // One half is the best cover; the other is a fragment, not spurious.
+    assert_eq!(s.fragments, 1);
 
     let truth_markers: Vec<TruthMarker> = serde_json::from_value(json!([
         {"colour": "RED", "centre_event_m": [0.0, 0.0, 1.0], "centre_sfm": [0.0, 0.0, 0.0],

@@ -5,7 +5,10 @@
 //! whose inputs are missing is `Part::NotProduced`, never a made-up number.
 
 use crate::error::{Result, SimError};
+use crate::params::SceneParams;
 use crate::render::{Label, SourceClass};
+use crate::rig::Rig;
+use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -17,6 +20,12 @@ pub const TRAJECTORY_MATCH_RADIUS_M: f64 = 0.03;
 pub const TRAJECTORY_MATCH_COVERAGE: f64 = 0.8;
 /// Output samples further apart in time than this are not interpolated across, s.
 pub const TRAJECTORY_MAX_GAP_S: f64 = 0.2;
+/// A true trajectory seen by both cameras for less than this is not scored in the event
+/// frame (no tracker can follow a flight it saw for a few frames), s.
+pub const TRAJECTORY_MIN_OBSERVABLE_S: f64 = 0.2;
+/// A true sample is observable when its raw pixel lies at least this far inside both
+/// images, px (0: the insect's centre is on the sensor).
+pub const OBSERVABLE_MARGIN_PX: f64 = 0.0;
 /// Time bin for "fraction of true flight time covered by points", s.
 pub const DEPTH_COVERAGE_BIN_S: f64 = 0.01;
 /// A depth point is attributed to the nearest true insect only within this distance, m.
@@ -597,22 +606,62 @@ pub struct TrajectoriesScore {
     pub spurious: usize,
     /// spurious / output_count.
     pub spurious_rate: f64,
+    /// Non-spurious outputs that are the best cover of no true trajectory (pieces of a
+    /// flight that another output covers better).
+    pub fragments: usize,
+    /// True trajectories left out: observable (seen by both cameras) for less than
+    /// `TRAJECTORY_MIN_OBSERVABLE_S` (always 0 in the world frame, where every sample
+    /// counts).
+    pub unobservable: usize,
     /// Distance of the samples of non-spurious outputs to the nearest truth at their
     /// time, m.
     pub error_m: Option<Stats>,
 }
 
-/// Scores output trajectories against true ones (same frame).
+/// Scores output trajectories against true ones (same frame), every true sample counted.
 pub fn score_trajectories(truth: &Tracks, output: &Tracks) -> TrajectoriesScore {
+    let all: BTreeMap<u32, Vec<bool>> = truth
+        .iter()
+        .map(|(&id, t)| (id, vec![true; t.t_s.len()]))
+        .collect();
+    score_trajectories_observed(truth, &all, 0.0, output)
+}
+
+/// Scores output trajectories against true ones (same frame) over the true samples that
+/// `observable` marks (per id, one flag per sample; a missing id: none). A truth with fewer
+/// observable samples than `min_observable` of its sampling is left out (`unobservable`);
+/// matches, coverage and switches count observable samples only, spurious outputs and
+/// the error compare with every true sample.
+pub fn score_trajectories_observed(
+    truth: &Tracks,
+    observable: &BTreeMap<u32, Vec<bool>>,
+    min_observable_s: f64,
+    output: &Tracks,
+) -> TrajectoriesScore {
     let mut matched = 0;
     let mut switches = 0;
+    let mut scored = 0;
     let mut best_of: Vec<u32> = Vec::new();
-    for track in truth.values() {
-        let n = track.t_s.len();
+    for (tid, track) in truth {
+        let mask = observable.get(tid);
+        let seen = |i: usize| mask.is_some_and(|m| m.get(i).copied().unwrap_or(false));
+        let n = (0..track.t_s.len()).filter(|&i| seen(i)).count();
+        let period_s = if track.t_s.len() > 1 {
+            track.duration_s() / (track.t_s.len() - 1) as f64
+        } else {
+            0.0
+        };
+        if n == 0 || (n as f64) * period_s < min_observable_s {
+            continue;
+        }
+        scored += 1;
         let mut covered_by: BTreeMap<u32, usize> = BTreeMap::new();
         let mut last_id: Option<u32> = None;
         let mut switched = false;
-        for (t, p) in track.t_s.iter().zip(&track.xyz_m) {
+        for (i, (t, p)) in track.t_s.iter().zip(&track.xyz_m).enumerate() {
+            if !seen(i) {
+                continue;
+            }
             let nearest = output
                 .iter()
                 .filter_map(|(&id, o)| o.at(*t).map(|q| (id, dist(&q, p))))
@@ -626,9 +675,15 @@ pub fn score_trajectories(truth: &Tracks, output: &Tracks) -> TrajectoriesScore 
                 last_id = Some(id);
             }
         }
-        let best = covered_by.iter().max_by_key(|(_, &c)| c);
-        if let Some((&id, &c)) = best {
-            if n > 0 && c as f64 >= TRAJECTORY_MATCH_COVERAGE * n as f64 {
+        // The first of equal counts (lowest id), so ties do not depend on map order.
+        let best = covered_by
+            .iter()
+            .fold(None, |acc: Option<(u32, usize)>, (&id, &c)| match acc {
+                Some((_, b)) if b >= c => acc,
+                _ => Some((id, c)),
+            });
+        if let Some((id, c)) = best {
+            if c as f64 >= TRAJECTORY_MATCH_COVERAGE * n as f64 {
                 matched += 1;
             }
             best_of.push(id);
@@ -643,8 +698,9 @@ pub fn score_trajectories(truth: &Tracks, output: &Tracks) -> TrajectoriesScore 
         .filter(|run| run.len() > 1)
         .count();
     let mut spurious = 0;
+    let mut fragments = 0;
     let mut errors = Vec::new();
-    for o in output.values() {
+    for (oid, o) in output {
         let nearest: Vec<Option<f64>> = o
             .t_s
             .iter()
@@ -663,21 +719,82 @@ pub fn score_trajectories(truth: &Tracks, output: &Tracks) -> TrajectoriesScore 
         if 2 * near < o.t_s.len() {
             spurious += 1;
         } else {
+            if best_of.binary_search(oid).is_err() {
+                fragments += 1;
+            }
             errors.extend(nearest.into_iter().flatten());
         }
     }
     let ratio = |a: usize, b: usize| if b == 0 { 0.0 } else { a as f64 / b as f64 };
     TrajectoriesScore {
-        true_count: truth.len(),
+        true_count: scored,
         output_count: output.len(),
         matched,
-        match_rate: ratio(matched, truth.len()),
+        match_rate: ratio(matched, scored),
         identity_switches: switches,
         merges,
         spurious,
         spurious_rate: ratio(spurious, output.len()),
+        fragments,
+        unobservable: truth.len() - scored,
         error_m: Stats::of(&errors),
     }
+}
+
+/// Per true trajectory, whether each sample is seen by both cameras of `rig` (its centre
+/// at least `OBSERVABLE_MARGIN_PX` inside both images): the flight a tracker can follow.
+pub fn observable_samples(truth_event: &Tracks, rig: &Rig) -> BTreeMap<u32, Vec<bool>> {
+    truth_event
+        .iter()
+        .map(|(&id, t)| {
+            let flags = t
+                .xyz_m
+                .iter()
+                .map(|p| rig.seen_by_both(&Point3::new(p[0], p[1], p[2]), OBSERVABLE_MARGIN_PX))
+                .collect();
+            (id, flags)
+        })
+        .collect()
+}
+
+/// The header comment `beeline run` writes when trajectories.csv is in the event frame.
+pub const EVENT_FRAME_MARK: &str = "EVENT FRAME";
+
+/// The output trajectories back in the event frame, as the tracker published them:
+/// trajectories.csv as written when its header comment says `EVENT_FRAME_MARK`, else
+/// mapped back through the run's own registration (`X_world = R·X_event + t/scale`, so
+/// `X_event = Rᵀ·(X_world − t/scale)`); `None` when neither applies.
+pub fn event_frame_tracks(
+    csv_text: &str,
+    file: &str,
+    registration: Option<&ResultRegistration>,
+) -> Result<Option<Tracks>> {
+    let mut tracks = parse_trajectories(csv_text, file)?;
+    let event_frame = csv_text
+        .lines()
+        .take_while(|l| l.trim_start().starts_with('#') || l.trim().is_empty())
+        .any(|l| l.contains(EVENT_FRAME_MARK));
+    if event_frame {
+        return Ok(Some(tracks));
+    }
+    let Some(reg) = registration else {
+        return Ok(None);
+    };
+    if !(reg.scale.is_finite() && reg.scale > 0.0) {
+        return Err(SimError::Read {
+            path: "registration.json".into(),
+            message: format!("scale {} is not a positive number", reg.scale),
+        });
+    }
+    let r = &reg.rotation;
+    let t = reg.translation.map(|v| v / reg.scale);
+    for track in tracks.values_mut() {
+        for p in &mut track.xyz_m {
+            let d = [p[0] - t[0], p[1] - t[1], p[2] - t[2]];
+            *p = [0, 1, 2].map(|k| r[0][k] * d[0] + r[1][k] * d[1] + r[2][k] * d[2]);
+        }
+    }
+    Ok(Some(tracks))
 }
 
 // ----- visits -------------------------------------------------------------------------
@@ -751,8 +868,11 @@ pub struct ScoreReport {
     pub segmentation: Part<SegmentationScore>,
     /// Depth of insect points.
     pub depth: Part<DepthScore>,
-    /// Trajectories (world frame).
+    /// Trajectories (world frame: includes the registration's error).
     pub trajectories: Part<TrajectoriesScore>,
+    /// Trajectories in the event frame, as the tracker published them, against the truth
+    /// where both cameras see the insect (the tracker's own accuracy).
+    pub trajectories_event: Part<TrajectoriesScore>,
     /// Flower visits.
     pub visits: Part<VisitsScore>,
 }
@@ -847,36 +967,47 @@ impl ScoreReport {
             }
             Part::NotProduced { missing: m } => row("depth", missing(m)),
         }
-        match &self.trajectories {
-            Part::Scored(t) => {
-                row(
-                    "trajectories: matched",
-                    format!(
-                        "{}/{} ({:.1} %)",
-                        t.matched,
-                        t.true_count,
-                        t.match_rate * 100.0
-                    ),
-                );
-                row(
-                    "trajectories: switches/merges",
-                    format!("{} / {}", t.identity_switches, t.merges),
-                );
-                row(
-                    "trajectories: spurious",
-                    format!(
-                        "{}/{} ({:.1} %)",
-                        t.spurious,
-                        t.output_count,
-                        t.spurious_rate * 100.0
-                    ),
-                );
-                row(
-                    "trajectories: 3D error",
-                    stats_text(&t.error_m, 100.0, "cm"),
-                );
+        for (prefix, part) in [
+            ("trajectories", &self.trajectories),
+            ("traj. event frame", &self.trajectories_event),
+        ] {
+            match part {
+                Part::Scored(t) => {
+                    row(
+                        &format!("{prefix}: matched"),
+                        format!(
+                            "{}/{} ({:.1} %){}",
+                            t.matched,
+                            t.true_count,
+                            t.match_rate * 100.0,
+                            if t.unobservable > 0 {
+                                format!(", {} not observable", t.unobservable)
+                            } else {
+                                String::new()
+                            }
+                        ),
+                    );
+                    row(
+                        &format!("{prefix}: switches/merges"),
+                        format!("{} / {}", t.identity_switches, t.merges),
+                    );
+                    row(
+                        &format!("{prefix}: spurious"),
+                        format!(
+                            "{}/{} ({:.1} %), {} fragments",
+                            t.spurious,
+                            t.output_count,
+                            t.spurious_rate * 100.0,
+                            t.fragments
+                        ),
+                    );
+                    row(
+                        &format!("{prefix}: 3D error"),
+                        stats_text(&t.error_m, 100.0, "cm"),
+                    );
+                }
+                Part::NotProduced { missing: m } => row(prefix, missing(m)),
             }
-            Part::NotProduced { missing: m } => row("trajectories", missing(m)),
         }
         match &self.visits {
             Part::Scored(v) => {
@@ -942,7 +1073,8 @@ pub fn score_files(result_dir: &Path, truth_dir: &Path) -> Result<ScoreReport> {
         None => not_produced("registration.json"),
     };
     let traj_path = result_dir.join("trajectories.csv");
-    let trajectories = match read_optional(&traj_path)? {
+    let traj_text = read_optional(&traj_path)?;
+    let trajectories = match &traj_text {
         Some(text) => {
             let truth = parse_trajectories(
                 &read_truth("trajectories_world.csv")?,
@@ -950,8 +1082,35 @@ pub fn score_files(result_dir: &Path, truth_dir: &Path) -> Result<ScoreReport> {
             )?;
             Part::Scored(score_trajectories(
                 &truth,
-                &parse_trajectories(&text, &show(&traj_path))?,
+                &parse_trajectories(text, &show(&traj_path))?,
             ))
+        }
+        None => not_produced("trajectories.csv"),
+    };
+    let result_registration: Option<ResultRegistration> = match read_optional(&reg_path)? {
+        Some(text) => Some(parse_json(&text, &show(&reg_path))?),
+        None => None,
+    };
+    let trajectories_event = match &traj_text {
+        Some(text) => {
+            match event_frame_tracks(text, &show(&traj_path), result_registration.as_ref())? {
+                Some(output) => {
+                    let truth = parse_trajectories(
+                        &read_truth("trajectories_event.csv")?,
+                        "truth/trajectories_event.csv",
+                    )?;
+                    let scene =
+                        SceneParams::from_yaml(&read_truth("scene.yaml")?, "truth/scene.yaml")?;
+                    let rig = Rig::new(&scene.rig)?;
+                    Part::Scored(score_trajectories_observed(
+                        &truth,
+                        &observable_samples(&truth, &rig),
+                        TRAJECTORY_MIN_OBSERVABLE_S,
+                        &output,
+                    ))
+                }
+                None => not_produced("registration.json (trajectories.csv is in the world frame)"),
+            }
         }
         None => not_produced("trajectories.csv"),
     };
@@ -972,6 +1131,7 @@ pub fn score_files(result_dir: &Path, truth_dir: &Path) -> Result<ScoreReport> {
         segmentation: not_produced("bag/ (/left|right/insect_events)"),
         depth: not_produced("bag/ (/insect_points)"),
         trajectories,
+        trajectories_event,
         visits,
     })
 }
