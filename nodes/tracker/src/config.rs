@@ -7,6 +7,13 @@ use beeline_runtime::node::NodeConfig;
 use beeline_runtime::params::ParamTable;
 use beeline_runtime::RuntimeError;
 
+/// Longest event time between two points of a published curve (ms). Arc-length
+/// resampling alone leaves a hovering or sitting insect without points for as long as it
+/// stays (seconds); 20 ms (50 Hz) keeps its place in time at a fraction of the points of a
+/// flight (5 mm at 0.5-3 m/s is every 1.7-10 ms). Not a launch parameter: it changes no
+/// position, only how densely a still insect is written.
+pub const MAX_CURVE_INTERVAL_MS: f64 = 20.0;
+
 /// Parameters of the tracker node (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
@@ -42,6 +49,7 @@ impl Default for TrackerConfig {
                 savgol_window: 15,
                 savgol_order: 2,
                 spacing_m: 0.005,
+                max_interval_ms: MAX_CURVE_INTERVAL_MS,
             },
             line_width_m: 0.003,
         }
@@ -142,6 +150,7 @@ impl TrackerConfig {
                 d.curve.spacing_m,
                 0.000_01..=10.0,
             )?,
+            max_interval_ms: d.curve.max_interval_ms,
         };
         let line_width_m = p.doc("Width of the MarkerArray line strips.").f64_in(
             "line_width_m",

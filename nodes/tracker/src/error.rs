@@ -12,6 +12,9 @@ pub enum TrackerError {
     /// A resampling spacing that is not positive.
     #[error("spacing_m = {spacing_m}: the resampling spacing must be a positive length")]
     InvalidSpacing { spacing_m: f64 },
+    /// A longest resampling interval that is not positive.
+    #[error("max_interval_ms = {max_interval_ms}: the longest time between curve points must be positive")]
+    InvalidInterval { max_interval_ms: f64 },
     /// A gap shorter than the time the link distance reaches: a cluster would close
     /// while points could still link to it.
     #[error("gap_ms = {gap_ms} is shorter than the link reach in time, link_distance_mod / time_scale_mod_per_ms = {reach_ms} ms")]

@@ -1,8 +1,10 @@
 //! From the time-ordered samples of one trajectory (unscaled 3D, metres) to a smooth curve
 //! resampled uniformly along its arc length, with speed and curvature (paper §3.1.3):
 //! moving median → moving average → second-order Savitzky–Golay, per coordinate;
-//! cumulative arc length; a point every `spacing_m` of arc length (time and position
-//! interpolated linearly along the smoothed polyline); speed ds/dt and curvature
+//! cumulative arc length; a point every `spacing_m` of arc length, or sooner where
+//! `max_interval_ms` of event time would pass without one (a hovering or sitting insect
+//! keeps its place in time; time and position interpolated linearly along the smoothed
+//! polyline); speed ds/dt and curvature
 //! |r′ × r″| / |r′|³ (the circle through a sample and its neighbours half a
 //! Savitzky–Golay window away), interpolated to the resampled points.
 
@@ -44,6 +46,9 @@ pub struct CurveParams {
     pub savgol_order: usize,
     /// Arc length between resampled points (m).
     pub spacing_m: f64,
+    /// Longest event time between resampled points (ms): a point is inserted earlier
+    /// where the curve moves less than `spacing_m` in this time.
+    pub max_interval_ms: f64,
 }
 
 /// The curve stage with its precomputed Savitzky–Golay weights.
@@ -65,6 +70,11 @@ impl CurveSmoother {
                 spacing_m: params.spacing_m,
             });
         }
+        if !(params.max_interval_ms.is_finite() && params.max_interval_ms > 0.0) {
+            return Err(TrackerError::InvalidInterval {
+                max_interval_ms: params.max_interval_ms,
+            });
+        }
         let savgol = SavitzkyGolay::new(params.savgol_window, params.savgol_order)?;
         Ok(CurveSmoother { params, savgol })
     }
@@ -84,8 +94,9 @@ impl CurveSmoother {
     }
 
     /// Smooths `samples` (time-ordered) and resamples the result every `spacing_m` of
-    /// arc length, from the first sample to the last (the last point closes the curve
-    /// even when it is nearer than `spacing_m` to the one before).
+    /// arc length or `max_interval_ms` of time, whichever comes first, from the first
+    /// sample to the last (the last point closes the curve even when it is nearer than
+    /// that to the one before).
     pub fn curve(&self, samples: &[Sample]) -> Vec<CurvePoint> {
         let smoothed = self.smooth(samples);
         let Some(first) = smoothed.first() else {
@@ -100,38 +111,55 @@ impl CurveSmoother {
         }
         let curvature = sample_curvature(&smoothed, self.params.savgol_window / 2);
         let spacing = self.params.spacing_m;
+        let interval_ns = self.params.max_interval_ms * 1e6;
+        let t_end = samples[samples.len() - 1].t_ns as f64;
         let mut points: Vec<Resampled> = vec![(0.0, samples[0].t_ns as f64, *first, curvature[0])];
-        let mut segment = 0;
+        // The next point is due at this arc length (a fixed grid, so that the spacing
+        // stays uniform along flights) or this time, whichever the polyline reaches first.
         let mut k = 1u64;
-        loop {
-            let s = k as f64 * spacing;
-            if s >= length {
-                break;
-            }
-            while segment + 2 < arc.len() && arc[segment + 1] < s {
-                segment += 1;
-            }
+        let mut t_due = samples[0].t_ns as f64 + interval_ns;
+        for segment in 0..smoothed.len().saturating_sub(1) {
             let (s0, s1) = (arc[segment], arc[segment + 1]);
-            let w = if s1 > s0 { (s - s0) / (s1 - s0) } else { 0.0 };
-            let (a, b) = (&smoothed[segment], &smoothed[segment + 1]);
             let t0 = samples[segment].t_ns as f64;
             let t1 = samples[segment + 1].t_ns as f64;
-            points.push((
-                s,
-                t0 + w * (t1 - t0),
-                [
-                    a[0] + w * (b[0] - a[0]),
-                    a[1] + w * (b[1] - a[1]),
-                    a[2] + w * (b[2] - a[2]),
-                ],
-                curvature[segment] + w * (curvature[segment + 1] - curvature[segment]),
-            ));
-            k += 1;
+            let (a, b) = (&smoothed[segment], &smoothed[segment + 1]);
+            loop {
+                let s_due = k as f64 * spacing;
+                let w_s = if s1 > s0 {
+                    (s_due - s0) / (s1 - s0)
+                } else {
+                    f64::INFINITY
+                };
+                let w_t = if t1 > t0 {
+                    (t_due - t0) / (t1 - t0)
+                } else {
+                    f64::INFINITY
+                };
+                let w = w_s.min(w_t).max(0.0);
+                let (s, t) = (s0 + w * (s1 - s0), t0 + w * (t1 - t0));
+                // Points strictly inside the curve; the last sample closes it below.
+                if w >= 1.0 || s >= length || t >= t_end {
+                    break;
+                }
+                points.push((
+                    s,
+                    t,
+                    [
+                        a[0] + w * (b[0] - a[0]),
+                        a[1] + w * (b[1] - a[1]),
+                        a[2] + w * (b[2] - a[2]),
+                    ],
+                    curvature[segment] + w * (curvature[segment + 1] - curvature[segment]),
+                ));
+                if w_s <= w_t {
+                    k += 1;
+                }
+                t_due = t + interval_ns;
+            }
         }
         if smoothed.len() > 1 {
             let last = smoothed[smoothed.len() - 1];
-            let t_last = samples[samples.len() - 1].t_ns as f64;
-            points.push((length, t_last, last, curvature[curvature.len() - 1]));
+            points.push((length, t_end, last, curvature[curvature.len() - 1]));
         }
         derivatives(&points)
     }
@@ -213,6 +241,7 @@ mod tests {
             savgol_window: 15,
             savgol_order: 2,
             spacing_m,
+            max_interval_ms: 20.0,
         })
         .unwrap()
     }
@@ -252,6 +281,56 @@ mod tests {
             let chord = distance(&pair[0].position_m, &pair[1].position_m);
             // A 5 mm chord on a 0.2 m circle is shorter than its arc by ~1e-4 relative.
             assert!((chord / 0.005 - 1.0).abs() < RELATIVE, "chord {chord}");
+        }
+    }
+
+    #[test]
+    fn a_still_insect_keeps_points_in_time_and_flights_keep_their_spacing() {
+        // 0.3 s along x at 1 m/s, 0.5 s sitting still (one sample every 3 ms), then a
+        // 0.2 s silence without samples, then 0.3 s flying on.
+        let mut samples = Vec::new();
+        let mut t_ns = 0i64;
+        let step_ns = 3_000_000i64;
+        let mut x = 0.0;
+        for phase_speed in [1.0, 0.0, 1.0] {
+            for _ in 0..100 {
+                samples.push(Sample {
+                    t_ns,
+                    position_m: [x, 0.0, 1.0],
+                });
+                t_ns += step_ns;
+                x += phase_speed * step_ns as f64 * 1e-9;
+            }
+            if phase_speed == 0.0 {
+                t_ns += 200_000_000;
+            }
+        }
+        let curve = smoother(0.005).curve(&samples);
+        // Time steps are exact up to the rounding of t to whole nanoseconds.
+        const NS_TOLERANCE: i64 = 1;
+        let max_ns = 20_000_000;
+        for pair in curve.windows(2) {
+            let dt = pair[1].t_ns - pair[0].t_ns;
+            assert!(dt <= max_ns + NS_TOLERANCE, "{dt} ns between {pair:?}");
+            assert!(dt >= 0, "time goes back: {pair:?}");
+        }
+        // The sitting phase and the silence (0.7 s) hold about 35 points, not one.
+        let still = curve
+            .iter()
+            .filter(|p| p.t_ns > 320_000_000 && p.t_ns < 980_000_000)
+            .count();
+        assert!(still >= 30, "{still} points while sitting");
+        // In flight (away from the smoothed corners) the points stay 5 mm apart: the
+        // grid is along the arc length, so an inserted time point does not shift it.
+        // A 5 mm straight chord: only rounding, 1e-9 m.
+        const CHORD_TOLERANCE_M: f64 = 1e-9;
+        let flight: Vec<&CurvePoint> = curve
+            .iter()
+            .filter(|p| p.t_ns > 30_000_000 && p.t_ns < 250_000_000)
+            .collect();
+        for pair in flight.windows(2) {
+            let chord = distance(&pair[0].position_m, &pair[1].position_m);
+            assert!((chord - 0.005).abs() < CHORD_TOLERANCE_M, "chord {chord}");
         }
     }
 }
