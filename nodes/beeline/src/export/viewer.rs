@@ -412,7 +412,8 @@ pub fn tf_static(messages: &RunMessages) -> TFMessage {
     TFMessage { transforms }
 }
 
-/// Every viewer message, in a fixed topic order. `frame` is the world frame's name.
+/// Every viewer message, in a fixed topic order, in the registration's world frame
+/// (`world` when there is none).
 pub fn viewer_messages(
     messages: &RunMessages,
     cloud: &[ColouredPoint],
@@ -424,9 +425,23 @@ pub fn viewer_messages(
         .map(|s| s.parent_frame.as_str())
         .filter(|f| !f.is_empty())
         .unwrap_or("world");
+    // Without a registration the trajectories stay in their own (event) frame, the cloud
+    // in the SfM model's.
+    let tracks_frame = match &messages.similarity {
+        Some(_) => frame,
+        None => messages
+            .trajectories
+            .first()
+            .map(|t| t.header.frame_id.as_str())
+            .filter(|f| !f.is_empty())
+            .unwrap_or(frame),
+    };
     let mut out = vec![
         message(topic::CLOUD, &cloud_message(cloud, frame))?,
-        message(topic::TRAJECTORIES, &trajectory_markers(tracks, frame))?,
+        message(
+            topic::TRAJECTORIES,
+            &trajectory_markers(tracks, tracks_frame),
+        )?,
         message(topic::FLOWERS, &flower_markers(messages, frame))?,
         message(topic::MARKERS, &box_markers(messages, frame))?,
     ];
@@ -479,6 +494,37 @@ mod tests {
         assert!((plain.1 - V3::new(0.1, 0.0, 0.0)).norm() < ARITHMETIC_TOLERANCE);
         let not_rotation = [2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
         assert!(right_in_left(&info("l", not_rotation, 0.0), &info("r", identity, -1.0)).is_none());
+    }
+
+    #[test]
+    fn without_a_registration_the_trajectories_keep_their_event_frame() {
+        use beeline_msgs::tracks::Trajectory;
+        let messages = RunMessages {
+            trajectories: vec![Trajectory {
+                header: header("left_camera"),
+                ..Trajectory::default()
+            }],
+            ..RunMessages::default()
+        };
+        let tracks = [TrackSeries {
+            id: 0,
+            samples: vec![(0.0, [0.0, 0.0, 1.0]), (0.1, [0.01, 0.0, 1.0])],
+        }];
+        let out = viewer_messages(&messages, &[], &tracks).unwrap();
+        let strips: MarkerArray = beeline_msgs::from_cdr(
+            &out.iter()
+                .find(|m| m.topic == topic::TRAJECTORIES)
+                .unwrap()
+                .cdr,
+        )
+        .unwrap();
+        assert_eq!(strips.markers[0].header.frame_id, "left_camera");
+        let cloud: PointCloud2 =
+            beeline_msgs::from_cdr(&out.iter().find(|m| m.topic == topic::CLOUD).unwrap().cdr)
+                .unwrap();
+        assert_eq!(cloud.header.frame_id, "world");
+        // No registration, no camera_info: nothing to put on /tf_static.
+        assert!(out.iter().all(|m| m.topic != topic::TF_STATIC));
     }
 
     #[test]
