@@ -17,18 +17,22 @@ use registration::{Registration, RegistrationConfig};
 
 /// Seed 1 of the small preset: four marker boxes and two marker-hued distractors.
 const SEED: u64 = 1;
-/// Rotation error (rad): marker centres ~0.3 m apart, each triangulated to 2-8 mm, tilt
-/// the fit by 0.0156 rad (0.9°) on this seed; 0.02 rad (1.1°) is that plus margin, and
-/// far below the 0.15-0.24 rad of a fit with one marker 6-9 cm off (seeds 2 and 4).
-const ROTATION_TOLERANCE_RAD: f64 = 0.02;
-/// Relative scale error: a few mm over the ~0.3 m marker spread is ~1 %; 2 % allowed.
-const SCALE_TOLERANCE: f64 = 0.02;
-/// Translation error (SfM units, ≈ m in this model): the few-mm centre errors, levered
-/// by the rotation error over the ~1 m from the event origin to the markers (1.4 cm
-/// here): 2 cm.
-const TRANSLATION_TOLERANCE: f64 = 0.02;
+/// Rotation error (rad): marker centres ~0.3 m apart, each triangulated to 1-2 mm (the
+/// ring fit; README, Figures), tilt the fit by 0.0014 rad (0.08°) on this seed; 0.006 rad
+/// (0.34°) is four times that, and far below the 0.0156 rad of the mean-LED-pixel centres
+/// this replaced.
+const ROTATION_TOLERANCE_RAD: f64 = 0.006;
+/// Relative scale error: 1-2 mm over the ~0.3 m marker spread is ~0.5 %: 0.5 % allowed
+/// (measured 0.12 %).
+const SCALE_TOLERANCE: f64 = 0.005;
+/// Translation error (SfM units, ≈ m in this model): the mm centre errors, levered by
+/// the rotation error over the ~1 m from the event origin to the markers (1.3 mm here):
+/// 5 mm.
+const TRANSLATION_TOLERANCE: f64 = 0.005;
 /// The acceptance target of the registration residual (issue 9): mean ≤ 1 cm.
 const RMS_RESIDUAL_LIMIT_M: f64 = 0.01;
+/// The acceptance target of the SfM marker centres (issue 9): ≤ 5 mm (measured ≤ 1.6 mm).
+const SFM_CENTRE_LIMIT: f64 = 0.005;
 
 fn vec3(v: &serde_json::Value) -> Vector3<f64> {
     Vector3::new(
@@ -100,6 +104,18 @@ fn registration_recovers_the_simulated_similarity() {
         );
     }
     assert_eq!(outcome.markers.markers_used, 4, "{:?}", outcome.markers);
+    for m in &outcome.markers.markers {
+        let truth_row = truth
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["colour"] == m.colour.as_str())
+            .unwrap();
+        let true_sfm = vec3(&truth_row["centre_sfm"]);
+        let p = &m.position_sfm;
+        let error = (Vector3::new(p.x, p.y, p.z) - true_sfm).norm();
+        assert!(error < SFM_CENTRE_LIMIT, "{}: SfM centre {error} off", m.colour);
+    }
 
     let expected = read_json(&dir.path().join("truth/similarity.json"));
     let rows = expected["rotation"].as_array().unwrap();

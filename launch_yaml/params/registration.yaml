@@ -21,7 +21,7 @@
     symmetry_radius_fraction: 0.45
     search_fraction: 0.3
     max_candidates: 3
-    centre_method: led_centroid     # or symmetry (gradient product transform)
+    centre_method: rings            # or led_centroid, symmetry (gradient product transform)
     max_reprojection_px: 3.0
     min_views: 3
     size_ratio_max: 1.6

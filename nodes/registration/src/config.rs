@@ -1,6 +1,6 @@
 //! The registration's parameters.
 
-use crate::core::extract::ExtractionParams;
+use crate::core::extract::{CentreMethod, ExtractionParams};
 use crate::core::mask::ColourRule;
 use crate::core::triangulate::TriangulationLimits;
 use crate::error::RegistrationError;
@@ -134,8 +134,8 @@ impl RegistrationConfig {
             .doc("Candidates kept per colour and photo (largest blobs first).")
             .usize_in("max_candidates", 3, 1..=50)?;
         let centre_method = p
-            .doc("Marker centre: `led_centroid` (mean of the LED pixels) or `symmetry` (gradient product transform maximum).")
-            .string_one_of("centre_method", "led_centroid", &["led_centroid", "symmetry"])?;
+            .doc("Marker centre: `rings` (concentric ellipses fitted to the LED dots), `led_centroid` (mean of the LED pixels) or `symmetry` (gradient product transform maximum).")
+            .string_one_of("centre_method", "rings", &["rings", "led_centroid", "symmetry"])?;
         let max_reprojection_px = p
             .doc("A view agrees with a marker position within this reprojection error.")
             .f64_in("max_reprojection_px", 3.0, 0.01..=1000.0)?;
@@ -236,7 +236,11 @@ impl RegistrationConfig {
                     symmetry_radius_fraction,
                     search_fraction,
                     max_candidates,
-                    symmetry_centre: centre_method == "symmetry",
+                    centre: match centre_method.as_str() {
+                        "symmetry" => CentreMethod::Symmetry,
+                        "led_centroid" => CentreMethod::LedCentroid,
+                        _ => CentreMethod::Rings,
+                    },
                 },
                 limits: TriangulationLimits {
                     max_reprojection_px,

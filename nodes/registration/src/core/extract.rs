@@ -3,6 +3,7 @@
 //! of rotational symmetry of the grey crop (gradient product transform).
 
 use super::mask::{ColourRule, Component, Mask};
+use super::rings::fit_rings;
 use super::symmetry::{find_centre, Gradient};
 use super::triangulate::Candidate;
 
@@ -29,11 +30,21 @@ pub struct ExtractionParams {
     pub search_fraction: f64,
     /// Candidates kept per colour and photo (largest blobs first).
     pub max_candidates: usize,
-    /// The centre is the symmetry transform's maximum (true) or the LED pixels' mean
-    /// (false; the symmetry score is still computed and thresholded). On the simulator's
-    /// 640×360 photos, where an LED is one pixel, the mean was the more accurate
-    /// (README, Figures).
-    pub symmetry_centre: bool,
+    /// How the centre is measured (the symmetry score is computed and thresholded in
+    /// every mode).
+    pub centre: CentreMethod,
+}
+
+/// How a candidate's centre is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CentreMethod {
+    /// Concentric ellipses fitted to the LED dots (`rings.rs`); the LED pixels' mean
+    /// where too few dots are found (counted in `Rejections::ring_fallback`).
+    Rings,
+    /// The mean LED pixel of the front face.
+    LedCentroid,
+    /// The gradient product transform's maximum.
+    Symmetry,
 }
 
 /// Why blobs were not candidates (counts per photo and colour).
@@ -45,6 +56,9 @@ pub struct Rejections {
     pub bad_shape: u64,
     pub asymmetric: u64,
     pub surplus: u64,
+    /// Candidates (not rejections) whose rings could not be fitted, centred on the mean
+    /// LED pixel instead.
+    pub ring_fallback: u64,
 }
 
 impl Rejections {
@@ -56,6 +70,7 @@ impl Rejections {
         self.bad_shape += other.bad_shape;
         self.asymmetric += other.asymmetric;
         self.surplus += other.surplus;
+        self.ring_fallback += other.ring_fallback;
     }
 }
 
@@ -210,16 +225,25 @@ pub fn candidates(
         );
         let stride = (radius / 8).max(1);
         match find_centre(&gradient, window, radius, stride) {
-            Some(centre) if centre.score >= params.min_symmetry => out.push(Candidate {
-                // Pixel index i has its centre at i + 0.5 (COLMAP's convention).
-                pixel: if params.symmetry_centre {
-                    [cx0 as f64 + centre.x + 0.5, cy0 as f64 + centre.y + 0.5]
-                } else {
-                    [mx + 0.5, my + 0.5]
-                },
-                size_px: (blob.area_px as f64).sqrt(),
-                symmetry: centre.score,
-            }),
+            Some(centre) if centre.score >= params.min_symmetry => {
+                let [x, y] = match params.centre {
+                    CentreMethod::Symmetry => [cx0 as f64 + centre.x, cy0 as f64 + centre.y],
+                    CentreMethod::LedCentroid => [mx, my],
+                    CentreMethod::Rings => match fit_rings(rgb, width, &mask, &blob) {
+                        Some(fit) => fit.centre,
+                        None => {
+                            rejections.ring_fallback += 1;
+                            [mx, my]
+                        }
+                    },
+                };
+                out.push(Candidate {
+                    // Pixel index i has its centre at i + 0.5 (COLMAP's convention).
+                    pixel: [x + 0.5, y + 0.5],
+                    size_px: (blob.area_px as f64).sqrt(),
+                    symmetry: centre.score,
+                });
+            }
             _ => rejections.asymmetric += 1,
         }
     }
@@ -242,7 +266,7 @@ mod tests {
             symmetry_radius_fraction: 0.45,
             search_fraction: 0.35,
             max_candidates: 3,
-            symmetry_centre: false,
+            centre: CentreMethod::LedCentroid,
         }
     }
 
@@ -301,6 +325,26 @@ mod tests {
         assert!((c.pixel[0] - cx).abs() < CENTRE_TOL_PX, "{c:?}");
         assert!((c.pixel[1] - cy).abs() < CENTRE_TOL_PX, "{c:?}");
         assert!(c.size_px > 40.0 && c.size_px < 45.0, "{c:?}");
+    }
+
+    #[test]
+    fn the_ring_fit_finds_the_centre_behind_a_side_face() {
+        // The same photo, centred by the ring fit: its dots are 3-5 px discs, whose
+        // centroids sit within a tenth of a pixel of the true LED positions.
+        const CENTRE_TOL_PX: f64 = 0.2;
+        let (w, h) = (160, 120);
+        let (cx, cy) = (70.3, 55.8);
+        let img = photo(w, h, cx, cy);
+        let rings = ExtractionParams {
+            centre: CentreMethod::Rings,
+            ..params()
+        };
+        let (cands, rej) = candidates(&img, w, h, &red(), &rings);
+        assert_eq!(cands.len(), 1, "{rej:?}");
+        assert_eq!(rej.ring_fallback, 0, "{rej:?}");
+        let c = cands[0];
+        assert!((c.pixel[0] - cx).abs() < CENTRE_TOL_PX, "{c:?}");
+        assert!((c.pixel[1] - cy).abs() < CENTRE_TOL_PX, "{c:?}");
     }
 
     #[test]

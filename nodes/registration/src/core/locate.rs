@@ -9,6 +9,7 @@ use super::triangulate::{
     TriangulationLimits,
 };
 use crate::sfm::SfmPhoto;
+use rayon::prelude::*;
 
 /// 3D hypotheses kept per colour for the registration's consistency search: the box and
 /// the three likeliest distractors (a scene has a few flowers of each marker hue); 4⁴ =
@@ -59,23 +60,26 @@ pub fn locate_markers(
     rules
         .iter()
         .map(|rule| {
-            let mut rejections = Rejections::default();
-            let per_photo: Vec<Vec<Candidate>> = photos
-                .iter()
-                .zip(pixels)
+            // Photos in parallel; `collect` keeps their order.
+            let found: Vec<(Vec<Candidate>, Rejections)> = photos
+                .par_iter()
+                .zip(pixels.par_iter())
                 .map(|(photo, image)| {
                     if image.width as u64 != photo.width_px
                         || image.height as u64 != photo.height_px
                         || image.rgb.len() != image.width * image.height * 3
                     {
-                        return Vec::new();
+                        return (Vec::new(), Rejections::default());
                     }
-                    let (found, rejected) =
-                        candidates(image.rgb, image.width, image.height, rule, extraction);
-                    rejections.add(&rejected);
-                    found
+                    candidates(image.rgb, image.width, image.height, rule, extraction)
                 })
                 .collect();
+            let mut rejections = Rejections::default();
+            let mut per_photo: Vec<Vec<Candidate>> = Vec::with_capacity(found.len());
+            for (candidates, rejected) in found {
+                rejections.add(&rejected);
+                per_photo.push(candidates);
+            }
             let hypotheses =
                 triangulation_hypotheses(&views, &per_photo, limits, MAX_HYPOTHESES_PER_MARKER);
             let (result, hypotheses) = match hypotheses {

@@ -3,6 +3,7 @@
 pub mod extract;
 pub mod locate;
 pub mod mask;
+pub mod rings;
 pub mod similarity;
 pub mod symmetry;
 pub mod triangulate;

@@ -270,6 +270,9 @@ fn median(mut values: Vec<f64>) -> f64 {
     }
 }
 
+/// Reprojection errors below this never make a view an outlier (px).
+const ROBUST_FLOOR_PX: f64 = 0.5;
+
 /// One consensus hypothesis.
 struct Hypothesis {
     agree: Vec<(usize, usize, f64)>,
@@ -432,6 +435,32 @@ fn refine_hypothesis(
         }
         if same {
             break;
+        }
+    }
+    // Views far worse than the typical one (a centre pulled by a speck or an occluding
+    // leaf) go, as long as enough remain: beyond 3 median errors, and beyond 0.5 px
+    // (the error a clean detection of a one-pixel LED pattern leaves).
+    for _ in 0..2 {
+        let errors: Vec<f64> = chosen
+            .iter()
+            .map(|(vi, ci, _)| views[*vi].reprojection_px(&point, candidates[*vi][*ci].pixel))
+            .collect();
+        let limit = (3.0 * median(errors.clone())).max(ROBUST_FLOOR_PX);
+        let kept: Vec<_> = chosen
+            .iter()
+            .zip(&errors)
+            .filter(|(_, e)| **e <= limit)
+            .map(|(c, _)| *c)
+            .collect();
+        if kept.len() == chosen.len() || kept.len() < needed {
+            break;
+        }
+        match solve(views, candidates, &kept) {
+            Some(p) => {
+                point = p;
+                chosen = kept;
+            }
+            None => break,
         }
     }
     let views_used: Vec<_> = chosen
