@@ -6,8 +6,13 @@
     plane_window_ms: 15.0
     min_plane_points: 16
     min_insect_speed_px_s: 400.0
-    cell_px: 16
     insect_memory_ms: 100.0
     hover_max_ms: 6000.0
     revisit_gap_ms: 30.0
     revisit_window_ms: 2000.0
+    track_radius_px: 12.0
+    confirm_events: 20
+    confirm_travel_px: 6.0
+    confirm_window_ms: 30.0
+    blob_window_ms: 3.0
+    max_blob_width_px: 7.0

@@ -26,14 +26,11 @@ pub fn from_node_config(
     let min_insect_speed_px_s = p
         .doc("Edges at least this fast are insects (insects cross at hundreds to thousands of px/s; swaying plants at tens to a few hundred).")
         .f64_in("min_insect_speed_px_s", 400.0, 1.0..=1e6)?;
-    let cell_px = p
-        .doc("Side of the cells that remember recent insects.")
-        .u32_in("cell_px", 16, 2..=256)?;
     let insect_memory_ms = p
-        .doc("A slow event next to an insect event this recent is insect too (hovering, landed).")
+        .doc("An insect track with no event in its gate for this long ends.")
         .f64_in("insect_memory_ms", 100.0, 0.0..=10_000.0)?;
     let hover_max_ms = p
-        .doc("...but only this long after the last fast (flying) insect event there.")
+        .doc("...and one without a fast (flying) event for this long ends: how long a hovering or landed insect is followed.")
         .f64_in("hover_max_ms", 6000.0, 0.0..=600_000.0)?;
     let revisit_gap_ms = p
         .doc("Supported events at one pixel further apart than this start a new visit (burst) of that pixel.")
@@ -41,6 +38,24 @@ pub fn from_node_config(
     let revisit_window_ms = p
         .doc("A fast event at a pixel visited before, the previous visit ending at most this long ago, is not flying insect (plants sweep their pixels every sway period); 0 turns the check off.")
         .f64_in("revisit_window_ms", 2000.0, 0.0..=600_000.0)?;
+    let track_radius_px = p
+        .doc("Gate of an insect track: events this close to its centre belong to it (an insect is a compact blob).")
+        .f64_in("track_radius_px", 12.0, 1.0..=200.0)?;
+    let confirm_events = p
+        .doc("Fast events a candidate track needs to become an insect.")
+        .u32_in("confirm_events", 20, 1..=100_000)?;
+    let confirm_travel_px = p
+        .doc("...and how far its centre must have moved from where it started (an insect translates; plant flicker stays in place).")
+        .f64_in("confirm_travel_px", 6.0, 0.0..=1000.0)?;
+    let confirm_window_ms = p
+        .doc("A candidate track not confirmed within this time is dropped.")
+        .f64_in("confirm_window_ms", 30.0, 0.1..=10_000.0)?;
+    let blob_window_ms = p
+        .doc("Pixels with an event this recent make up a candidate's blob for the width test.")
+        .f64_in("blob_window_ms", 3.0, 0.1..=1000.0)?;
+    let max_blob_width_px = p
+        .doc("A candidate whose blob is wider than this across its motion (standard deviation) is a plant edge, not an insect.")
+        .f64_in("max_blob_width_px", 7.0, 0.1..=1000.0)?;
     let table = p.finish()?;
     Ok((
         ClassifierSettings {
@@ -49,11 +64,16 @@ pub fn from_node_config(
             plane_window_us: ms(plane_window_ms),
             min_plane_points,
             min_insect_speed_px_s,
-            cell_px: cell_px as u16,
             insect_memory_us: ms(insect_memory_ms),
             hover_max_us: ms(hover_max_ms),
             revisit_gap_us: ms(revisit_gap_ms),
             revisit_window_us: ms(revisit_window_ms),
+            track_radius_px,
+            confirm_events,
+            confirm_travel_px,
+            confirm_window_us: ms(confirm_window_ms),
+            blob_window_us: ms(blob_window_ms),
+            max_blob_width_px,
         },
         table,
     ))

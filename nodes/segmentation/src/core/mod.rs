@@ -9,19 +9,30 @@
 //!    `1/‖(a, b)‖` (px/s; the normal flow of the edge, Benosman et al. 2014). Insects
 //!    cross the image at hundreds to thousands of px/s; wind-swayed stems and flower
 //!    heads oscillate slowly in place.
-//! 3. **Insect** if fast (≥ `min_insect_speed_px_s`), or if it falls in a cell
-//!    (`cell_px`² pixels, or a neighbouring cell) where an insect event was seen in the
-//!    last `insect_memory_us` and a fast one in the last `hover_max_us`: a hovering or
-//!    landed insect keeps its cells marked while it moves slowly, and a plant that
-//!    sways through them is taken for insect at most `hover_max_us` after the last fast
-//!    event there. Otherwise **plant**.
-//! 4. **Revisits**: a fast event at a pixel whose previous burst of supported events
+//! 3. **Revisits**: a fast event at a pixel whose previous burst of supported events
 //!    ended less than `revisit_window_us` ago (bursts are separated by at least
-//!    `revisit_gap_us` without a supported event there) is not taken as flying insect:
-//!    a swaying plant sweeps the same pixels every sway period, and its edges, seen as
-//!    texture flicker, often fit a steep (fast) plane; a flying insect crosses a pixel
-//!    once. Noise events do not count as visits (they are not supported). The check
-//!    runs before the plane fit, which it makes unnecessary for revisited events.
+//!    `revisit_gap_us` without a supported event there) is not taken as fast: a swaying
+//!    plant sweeps the same pixels every sway period, and its edges, seen as texture
+//!    flicker, often fit a steep (fast) plane; a flying insect crosses a pixel once.
+//!    Noise events do not count as visits. The check runs before the plane fit, which it
+//!    makes unnecessary for revisited events.
+//! 4. **Tracks**: an insect is a compact blob. A fast event that falls in no track's gate
+//!    (`track_radius_px` from its centre) starts a candidate; the fast events in its gate
+//!    move its centre. Once it has `confirm_events` fast events and its centre has moved
+//!    `confirm_travel_px`, the pixels with an event in the last `blob_window_us` within
+//!    twice the radius are measured across the way it moved: an insect is about its
+//!    diameter wide whatever way it flies, a plant edge moves along its normal and so
+//!    stretches across the motion (a stem, a petal's rim). Narrower than
+//!    `max_blob_width_px` (standard deviation): the track is an insect, else a plant
+//!    edge (its events stay plant until it expires after `confirm_window_us`). The test
+//!    is repeated at every doubling of its fast events. Every event in a confirmed
+//!    track's gate is **insect** (slow ones too: a hovering or landed insect moves
+//!    slowly; unsupported ones too: an insect's edge pixel may lack neighbours) and
+//!    moves the centre (unsupported ones do not). A track ends `insect_memory_us` after
+//!    its last event or `hover_max_us` after its last fast one. The gate bounds what a
+//!    hovering insect can take with it: a plant swaying next to it is insect only
+//!    inside one gate, never chained from cell to cell. Otherwise supported events are
+//!    **plant**.
 
 /// What an event is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,11 +53,46 @@ pub struct ClassifierSettings {
     pub plane_window_us: i64,
     pub min_plane_points: u32,
     pub min_insect_speed_px_s: f64,
-    pub cell_px: u16,
     pub insect_memory_us: i64,
     pub hover_max_us: i64,
     pub revisit_gap_us: i64,
     pub revisit_window_us: i64,
+    pub track_radius_px: f64,
+    pub confirm_events: u32,
+    pub confirm_travel_px: f64,
+    pub confirm_window_us: i64,
+    pub blob_window_us: i64,
+    pub max_blob_width_px: f64,
+}
+
+/// Most insect tracks kept at once (bounded memory; a fast event that would start one
+/// more is plant): far above the insects one camera sees at a time.
+pub const MAX_TRACKS: usize = 64;
+
+/// Weight of a fast (flying) event in a track's centre (exponential moving average):
+/// ≈ the last 10 events, the leading edge of a blob a few pixels wide.
+const FAST_WEIGHT: f32 = 0.1;
+/// Weight of a slow event in a track's centre: a hovering or landed insect drifts slowly,
+/// and a plant edge inside the gate should pull it little.
+const SLOW_WEIGHT: f32 = 0.02;
+
+/// One insect (or a candidate): a compact blob followed by its events.
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    x: f32,
+    y: f32,
+    /// Where it started, px.
+    birth_x: f32,
+    birth_y: f32,
+    born_us: i64,
+    last_us: i64,
+    last_fast_us: i64,
+    fast_events: u32,
+    confirmed: bool,
+    /// Failed the blob test: plant until it expires (then a new candidate may be tested).
+    rejected: bool,
+    /// Serial number (diagnostics).
+    id: u64,
 }
 
 /// Sentinel for "never": far enough in the past that no window reaches it.
@@ -64,21 +110,18 @@ pub struct Classifier {
     signal_us: Vec<i64>,
     /// End of the burst of supported events before the current one, per pixel, µs.
     previous_burst_us: Vec<i64>,
-    cells_x: usize,
-    cells_y: usize,
-    /// Last insect event per cell, µs.
-    insect_cell_us: Vec<i64>,
-    /// Last fast (flying) insect event per cell, µs.
-    fast_cell_us: Vec<i64>,
+    /// Live tracks (confirmed insects and candidates), at most `MAX_TRACKS`.
+    tracks: Vec<Track>,
+    /// Tracks started so far.
+    tracks_started: u64,
+    /// The track of the last event classified insect.
+    last_track: Option<u64>,
 }
 
 impl Classifier {
     /// A classifier for a `width`×`height` sensor.
     pub fn new(settings: ClassifierSettings, width: u16, height: u16) -> Self {
         let (width, height) = (usize::from(width), usize::from(height));
-        let cell = usize::from(settings.cell_px.max(1));
-        let cells_x = width.div_ceil(cell);
-        let cells_y = height.div_ceil(cell);
         Classifier {
             settings,
             width,
@@ -86,10 +129,9 @@ impl Classifier {
             last_us: vec![NEVER; width * height],
             signal_us: vec![NEVER; width * height],
             previous_burst_us: vec![NEVER; width * height],
-            cells_x,
-            cells_y,
-            insect_cell_us: vec![NEVER; cells_x * cells_y],
-            fast_cell_us: vec![NEVER; cells_x * cells_y],
+            tracks: Vec::with_capacity(MAX_TRACKS),
+            tracks_started: 0,
+            last_track: None,
         }
     }
 
@@ -112,26 +154,15 @@ impl Classifier {
         };
         let fast =
             supported && !revisited && self.speed_px_s(t_us, x, y) >= s.min_insect_speed_px_s;
-        // The fast time this insect event carries: its own, or the one of the recent
-        // insect it is next to (inherited, never refreshed, so it runs out).
-        let fast_us = if !supported {
-            None
-        } else if fast {
-            Some(t_us)
+        let class = if supported {
+            self.track(t_us, x as f32, y as f32, fast)
+        } else if self.in_confirmed_track(t_us, x as f32, y as f32) {
+            // An insect's edge pixel without enough neighbours yet (a small or thin
+            // insect): taken for insect inside a confirmed track, without moving it.
+            EventClass::Insect
         } else {
-            self.near_recent_insect(t_us, x, y)
+            EventClass::Noise
         };
-        let class = match (supported, fast_us) {
-            (false, _) => EventClass::Noise,
-            (true, Some(_)) => EventClass::Insect,
-            (true, None) => EventClass::Plant,
-        };
-        if let Some(fast_us) = fast_us {
-            let cell = usize::from(s.cell_px.max(1));
-            let index = (y / cell) * self.cells_x + x / cell;
-            self.insect_cell_us[index] = t_us;
-            self.fast_cell_us[index] = self.fast_cell_us[index].max(fast_us);
-        }
         self.last_us[pixel] = t_us;
         class
     }
@@ -202,23 +233,150 @@ impl Classifier {
         1.0 / gradient
     }
 
-    /// The latest fast time among the neighbouring cells with a recent insect whose fast
-    /// time has not run out.
-    fn near_recent_insect(&self, t_us: i64, x: usize, y: usize) -> Option<i64> {
-        let since = t_us - self.settings.insect_memory_us;
-        let fast_since = t_us - self.settings.hover_max_us;
-        let cell = usize::from(self.settings.cell_px.max(1));
-        let (cx, cy) = (x / cell, y / cell);
-        let mut best: Option<i64> = None;
-        for ny in cy.saturating_sub(1)..=(cy + 1).min(self.cells_y - 1) {
-            for nx in cx.saturating_sub(1)..=(cx + 1).min(self.cells_x - 1) {
-                let index = ny * self.cells_x + nx;
-                let fast_us = self.fast_cell_us[index];
-                if self.insect_cell_us[index] >= since && fast_us >= fast_since {
-                    best = Some(best.map_or(fast_us, |b| b.max(fast_us)));
+    /// The serial number of the track the last insect event belonged to (tracks are
+    /// numbered from 0 as they start): which insect it was taken for, for diagnostics.
+    pub fn last_track(&self) -> Option<u64> {
+        self.last_track
+    }
+
+    /// Whether the candidate's recent events form a compact blob. The pixels with an
+    /// event in the last `blob_window_us` within twice the track radius must be at most
+    /// `max_blob_width_px` wide (standard deviation) across the way its centre went
+    /// since the last test, and at most twice that long along their main axis. An
+    /// insect is about its diameter wide whatever way it flies; a plant edge moves along
+    /// its normal, so it stretches across the motion (a stem, a petal's rim) and past
+    /// the window. The second bound catches a candidate whose centre slid along an edge
+    /// (then "across" is the edge's motion).
+    fn is_compact(&self, t_us: i64, k: &Track) -> bool {
+        let (dx, dy) = (f64::from(k.x - k.birth_x), f64::from(k.y - k.birth_y));
+        let norm = dx.hypot(dy);
+        if norm <= 0.0 {
+            return false;
+        }
+        let reach = 2.0 * self.settings.track_radius_px;
+        let since = t_us - self.settings.blob_window_us;
+        let (cx, cy) = (f64::from(k.x), f64::from(k.y));
+        let x0 = (cx - reach).floor().max(0.0) as usize;
+        let y0 = (cy - reach).floor().max(0.0) as usize;
+        let x1 = ((cx + reach).ceil().max(0.0) as usize).min(self.width - 1);
+        let y1 = ((cy + reach).ceil().max(0.0) as usize).min(self.height - 1);
+        let (mut n, mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for y in y0..=y1 {
+            let row = &self.signal_us[y * self.width..(y + 1) * self.width];
+            let ry = y as f64 - cy;
+            for (x, &t) in row.iter().enumerate().take(x1 + 1).skip(x0) {
+                let rx = x as f64 - cx;
+                if t >= since && rx * rx + ry * ry <= reach * reach {
+                    n += 1.0;
+                    sx += rx;
+                    sy += ry;
+                    sxx += rx * rx;
+                    sxy += rx * ry;
+                    syy += ry * ry;
                 }
             }
         }
-        best
+        if n < 1.0 {
+            return false;
+        }
+        let (mx, my) = (sx / n, sy / n);
+        let (cxx, cxy, cyy) = (sxx / n - mx * mx, sxy / n - mx * my, syy / n - my * my);
+        // Unit vector across the motion, and the variance along it.
+        let (px, py) = (-dy / norm, dx / norm);
+        let across = px * px * cxx + 2.0 * px * py * cxy + py * py * cyy;
+        // The larger eigenvalue of the covariance: the variance along the main axis.
+        let half_trace = 0.5 * (cxx + cyy);
+        let major = half_trace + (0.25 * (cxx - cyy).powi(2) + cxy * cxy).sqrt();
+        let width = self.settings.max_blob_width_px;
+        across.max(0.0).sqrt() <= width && major.max(0.0).sqrt() <= 2.0 * width
+    }
+
+    /// Whether (x, y) lies in the gate of a confirmed, live track.
+    fn in_confirmed_track(&self, t_us: i64, x: f32, y: f32) -> bool {
+        let s = self.settings;
+        let gate = (s.track_radius_px * s.track_radius_px) as f32;
+        self.tracks.iter().any(|k| {
+            k.confirmed
+                && t_us - k.last_us <= s.insect_memory_us
+                && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= gate
+        })
+    }
+
+    /// The track stage for a supported event: insect when it falls in the gate of a
+    /// confirmed, live track (which it moves); a fast event elsewhere starts a candidate.
+    fn track(&mut self, t_us: i64, x: f32, y: f32, fast: bool) -> EventClass {
+        let s = self.settings;
+        self.tracks.retain(|k| {
+            if k.confirmed {
+                t_us - k.last_us <= s.insect_memory_us && t_us - k.last_fast_us <= s.hover_max_us
+            } else {
+                t_us - k.born_us <= s.confirm_window_us
+            }
+        });
+        let gate = (s.track_radius_px * s.track_radius_px) as f32;
+        let mut nearest: Option<(usize, f32)> = None;
+        for (i, k) in self.tracks.iter().enumerate() {
+            let d = (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y);
+            if d <= gate && nearest.is_none_or(|(_, best)| d < best) {
+                nearest = Some((i, d));
+            }
+        }
+        match nearest {
+            Some((i, _)) => {
+                let mut k = self.tracks[i];
+                if fast {
+                    k.x += FAST_WEIGHT * (x - k.x);
+                    k.y += FAST_WEIGHT * (y - k.y);
+                    k.last_fast_us = t_us;
+                    k.fast_events += 1;
+                    let travel = (k.x - k.birth_x).hypot(k.y - k.birth_y);
+                    // Tested when it reaches confirm_events fast events, and again at
+                    // every doubling (a plant edge that once looked compact is caught
+                    // later), each time across the way it went since the last test.
+                    if !k.rejected
+                        && k.fast_events >= s.confirm_events
+                        && k.fast_events.is_power_of_two()
+                        && f64::from(travel) >= s.confirm_travel_px
+                    {
+                        let compact = self.is_compact(t_us, &k);
+                        k.confirmed = compact;
+                        k.rejected = !compact;
+                        k.birth_x = k.x;
+                        k.birth_y = k.y;
+                    }
+                } else if k.confirmed {
+                    k.x += SLOW_WEIGHT * (x - k.x);
+                    k.y += SLOW_WEIGHT * (y - k.y);
+                }
+                let class = if k.confirmed {
+                    k.last_us = t_us;
+                    self.last_track = Some(k.id);
+                    EventClass::Insect
+                } else {
+                    EventClass::Plant
+                };
+                self.tracks[i] = k;
+                class
+            }
+            None => {
+                if fast && self.tracks.len() < MAX_TRACKS {
+                    self.tracks.push(Track {
+                        x,
+                        y,
+                        birth_x: x,
+                        birth_y: y,
+                        born_us: t_us,
+                        last_us: t_us,
+                        last_fast_us: t_us,
+                        fast_events: 1,
+                        confirmed: false,
+                        rejected: false,
+                        id: self.tracks_started,
+                    });
+                    self.tracks_started += 1;
+                }
+                EventClass::Plant
+            }
+        }
     }
 }

@@ -1,0 +1,87 @@
+//! The classifier on tiny synthetic scenes: a compact blob that flies is insect,
+//! isolated events are noise.
+#![allow(clippy::unwrap_used)] // tests may unwrap (house rules)
+
+use beeline_runtime::node::NodeConfig;
+use beeline_runtime::params::ParamSet;
+use segmentation::core::{Classifier, EventClass};
+
+const WIDTH: u16 = 240;
+const HEIGHT: u16 = 120;
+/// Time step of the synthetic sensor, µs: a shape moving at 1000 px/s moves 0.1 px.
+const STEP_US: i64 = 100;
+/// Scene length, µs.
+const DURATION_US: i64 = 200_000;
+/// Events of the first part are left out of the fractions: a track needs
+/// `confirm_events` fast events and `confirm_travel_px` before it is an insect.
+const WARM_UP_US: i64 = 30_000;
+/// Least share of a flying disc's events taken for insect after the warm-up: the disc's
+/// edge events that lack neighbours or a plane fit are caught by its track, so almost
+/// all are insect; 0.9 leaves room for the pixels at the scene's border.
+const MIN_INSECT_SHARE: f64 = 0.9;
+
+fn classifier() -> Classifier {
+    let config = NodeConfig {
+        name: "segmentation".into(),
+        namespace: "/left".into(),
+        params: ParamSet::new(),
+    };
+    let (settings, _) = segmentation::config::from_node_config(&config).unwrap();
+    Classifier::new(settings, WIDTH, HEIGHT)
+}
+
+/// Events of a shape moving over the sensor: a pixel fires once each time its centre
+/// enters or leaves the shape; `inside(t_s, x, y)`.
+fn render(inside: impl Fn(f64, f64, f64) -> bool) -> Vec<(i64, u16, u16)> {
+    let mut state = vec![false; usize::from(WIDTH) * usize::from(HEIGHT)];
+    let mut events = Vec::new();
+    for t_us in (0..DURATION_US).step_by(STEP_US as usize) {
+        let t_s = t_us as f64 * 1e-6;
+        for y in 0..HEIGHT {
+            for x in 0..WIDTH {
+                let now = inside(t_s, f64::from(x), f64::from(y));
+                let pixel = usize::from(y) * usize::from(WIDTH) + usize::from(x);
+                if now != state[pixel] {
+                    state[pixel] = now;
+                    events.push((t_us, x, y));
+                }
+            }
+        }
+    }
+    events
+}
+
+/// Share of the events after the warm-up that the classifier takes for insect.
+fn insect_share(events: &[(i64, u16, u16)]) -> f64 {
+    let mut classifier = classifier();
+    let (mut insect, mut total) = (0u32, 0u32);
+    for &(t_us, x, y) in events {
+        let class = classifier.classify(t_us, x, y);
+        if t_us >= WARM_UP_US {
+            total += 1;
+            insect += u32::from(class == EventClass::Insect);
+        }
+    }
+    assert!(total > 100, "too few events to judge: {total}");
+    f64::from(insect) / f64::from(total)
+}
+
+#[test]
+fn a_small_disc_flying_is_insect() {
+    // Radius 4 px, 1000 px/s to the right and 200 px/s down.
+    let share = insect_share(&render(|t, x, y| {
+        let (cx, cy) = (20.0 + 1000.0 * t, 40.0 + 200.0 * t);
+        (x - cx).powi(2) + (y - cy).powi(2) <= 16.0
+    }));
+    assert!(share >= MIN_INSECT_SHARE, "insect share {share:.3}");
+}
+
+#[test]
+fn isolated_events_are_noise() {
+    let mut classifier = classifier();
+    // One event every 10 ms, each 10 px from the last: nobody supports any of them.
+    for i in 0..20u16 {
+        let class = classifier.classify(i64::from(i) * 10_000, 10 + 10 * i, 60);
+        assert_eq!(class, EventClass::Noise, "event {i}");
+    }
+}
