@@ -2,6 +2,7 @@
 
 use crate::core::detect::{Clustering, SpeciesColour};
 use crate::core::ground::GroundFit;
+use crate::core::visits::DEFAULT_REJOIN_GAP_S;
 use crate::error::VisitsError;
 use beeline_runtime::node::NodeConfig;
 use beeline_runtime::params::ParamTable;
@@ -26,6 +27,9 @@ pub struct VisitsConfig {
     pub radius_m: f64,
     /// Excursions out of the radius up to this long belong to the visit (s).
     pub hysteresis_s: f64,
+    /// A trajectory lost inside a flower's sphere and another found inside it at most
+    /// this long after are one visit (s; 0: never).
+    pub rejoin_gap_s: f64,
     /// tf_static and the similarity may differ by this much before it is counted (m).
     pub transform_agreement_m: f64,
     pub ground: GroundFit,
@@ -62,6 +66,9 @@ impl VisitsConfig {
         let hysteresis_s = p
             .doc("A visit ends when the trajectory stays out of the radius for longer than this.")
             .f64_in("hysteresis_s", 0.25, 0.0..=60.0)?;
+        let rejoin_gap_s = p
+            .doc("A trajectory that ends inside a flower's radius and another that starts inside it at most this long after are one visit (an insect sitting still makes no events); 0 never joins.")
+            .f64_in("rejoin_gap_s", DEFAULT_REJOIN_GAP_S, 0.0..=600.0)?;
         let transform_agreement_m = p
             .doc("tf_static and the SimilarityTransform may differ by this much (translation) before it is counted.")
             .f64_in("transform_agreement_m", 0.01, 0.0..=10.0)?;
@@ -129,6 +136,7 @@ impl VisitsConfig {
                 time_zero_ns,
                 radius_m,
                 hysteresis_s,
+                rejoin_gap_s,
                 transform_agreement_m,
                 ground,
                 species,

@@ -175,12 +175,15 @@ impl FlowerVisits {
             .unwrap_or_default();
         let detected = detect_flower_heads(&cloud_m, &self.config.species, &self.config.clustering);
         let (flowers, _dropped) = merge_flowers(manual, detected, self.config.merge_radius_m);
-        self.engine = Some(VisitEngine::new(
-            flowers,
-            ground,
-            self.config.radius_m,
-            self.config.hysteresis_s,
-        ));
+        self.engine = Some(
+            VisitEngine::new(
+                flowers,
+                ground,
+                self.config.radius_m,
+                self.config.hysteresis_s,
+            )
+            .with_rejoin_gap_s(self.config.rejoin_gap_s),
+        );
     }
 
     fn transform_for(&self, frame: &str) -> Option<WorldTransform> {

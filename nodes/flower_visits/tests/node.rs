@@ -400,3 +400,65 @@ fn the_shipped_params_file_is_valid() {
         "the file sets the parameters it documents"
     );
 }
+
+#[test]
+fn an_insect_lost_on_a_flower_and_found_again_is_one_visit() {
+    // Trajectory 1 flies from x = 0 to the flower at x = 1 m and ends there (the insect
+    // sits still: no events); trajectory 2 starts there 2 s later and flies on to x = 2.
+    let mut node = node();
+    let mut out = Outbox::new();
+    feed(&mut node, 1, 0, &similarity(), &mut out);
+    let arrive = flight(1, 0.0, 0.0, 1.0, 101);
+    let leave = flight(2, 3.0, 1.0, 2.0, 101);
+    for t in [&arrive, &leave] {
+        feed(&mut node, 0, t.header.stamp.to_nanos(), t, &mut out);
+    }
+    let flower = ask(
+        &mut node,
+        &QueryVisitsRequest {
+            kind: QueryVisitsRequest::FLOWER,
+            flower_id: 5,
+            ..Default::default()
+        },
+    );
+    // Enters 0.1 m before the flower at 1 cm/10 ms (t = 0.9 s), leaves 0.1 m after it on
+    // the second flight (t = 3.1 s).
+    assert_eq!(flower.visits.len(), 1, "{flower:?}");
+    let visit = &flower.visits[0];
+    assert_eq!(visit.trajectory_id, 1);
+    assert!(
+        (visit.t_enter_s - 0.9).abs() < TIME_TOLERANCE_S,
+        "{visit:?}"
+    );
+    assert!((visit.t_exit_s - 3.1).abs() < TIME_TOLERANCE_S, "{visit:?}");
+    // A trajectory's own visits are not joined to another's.
+    let own = ask(
+        &mut node,
+        &QueryVisitsRequest {
+            kind: QueryVisitsRequest::TRAJECTORY,
+            trajectory_id: 2,
+            ..Default::default()
+        },
+    );
+    assert_eq!(own.visits.len(), 1, "{own:?}");
+    assert!((own.visits[0].t_enter_s - 3.0).abs() < TIME_TOLERANCE_S);
+    // Switched off, the two stay apart.
+    let mut apart = FlowerVisits::with_scene(
+        config(&[("rejoin_gap_s", ParamValue::Double(0.0))]),
+        Some(parse_flowers(flowers_yaml()).unwrap()),
+        Vec::new(),
+    );
+    feed(&mut apart, 1, 0, &similarity(), &mut out);
+    for t in [&arrive, &leave] {
+        feed(&mut apart, 0, t.header.stamp.to_nanos(), t, &mut out);
+    }
+    let split = ask(
+        &mut apart,
+        &QueryVisitsRequest {
+            kind: QueryVisitsRequest::FLOWER,
+            flower_id: 5,
+            ..Default::default()
+        },
+    );
+    assert_eq!(split.visits.len(), 2, "{split:?}");
+}

@@ -5,7 +5,9 @@
 use super::flowers::FlowerSite;
 use super::ground::GroundPlane;
 use super::tracks::{Track, TrackStore};
-use super::visits::{segment_visits, Sphere, Visit};
+use super::visits::{
+    join_unseen_stays, seen_visits, segment_visits, Sphere, Visit, DEFAULT_REJOIN_GAP_S,
+};
 use crate::error::VisitsError;
 use std::collections::BTreeSet;
 
@@ -87,6 +89,9 @@ pub struct VisitEngine {
     pub radius_m: f64,
     /// Excursions out of the radius up to this long belong to the visit (s).
     pub hysteresis_s: f64,
+    /// A trajectory lost inside a sphere and another found inside it at most this long
+    /// after make one visit (s; 0: never). See [`join_unseen_stays`].
+    pub rejoin_gap_s: f64,
     scratch: Vec<u32>,
 }
 
@@ -124,8 +129,15 @@ impl VisitEngine {
             ground,
             radius_m,
             hysteresis_s,
+            rejoin_gap_s: DEFAULT_REJOIN_GAP_S,
             scratch: Vec::new(),
         }
+    }
+
+    /// The same engine with another [`Self::rejoin_gap_s`].
+    pub fn with_rejoin_gap_s(mut self, rejoin_gap_s: f64) -> Self {
+        self.rejoin_gap_s = rejoin_gap_s;
+        self
     }
 
     /// The flower with id `id`.
@@ -156,7 +168,8 @@ impl VisitEngine {
         }
     }
 
-    /// Visits of every trajectory to `sphere`, labelled `flower_id`, unsorted.
+    /// Visits of every trajectory to `sphere`, labelled `flower_id`, unsorted; with
+    /// `only`, the visits of that trajectory alone (not joined to others').
     fn visits_to(&mut self, sphere: &Sphere, flower_id: u32, only: Option<u32>) -> Vec<Visit> {
         self.store.prepare_index();
         let mut scratch = std::mem::take(&mut self.scratch);
@@ -168,16 +181,15 @@ impl VisitEngine {
             if only.is_some_and(|id| id != track.id) {
                 continue;
             }
-            visits.extend(segment_visits(
-                track,
-                &inside,
-                sphere,
-                self.hysteresis_s,
-                flower_id,
-            ));
+            let own = segment_visits(track, &inside, sphere, self.hysteresis_s, flower_id);
+            visits.extend(seen_visits(track, &inside, own));
         }
         self.scratch = scratch;
-        visits
+        if only.is_some() {
+            visits.into_iter().map(|v| v.visit).collect()
+        } else {
+            join_unseen_stays(visits, self.rejoin_gap_s)
+        }
     }
 
     /// Answers one query. Unknown ids, a bad radius or position, and an empty window

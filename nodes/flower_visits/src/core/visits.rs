@@ -8,6 +8,11 @@
 //! between the last sample outside and the first inside (linear motion between the
 //! resampled points), so they do not depend on the sample spacing; a trajectory that
 //! starts (ends) inside enters (leaves) at its first (last) sample.
+//!
+//! Across trajectories: an insect that sits still on a flower makes no events, so the
+//! tracker ends its trajectory there and starts a new one when it flies off. A visit whose
+//! trajectory ends inside the sphere and a later visit whose trajectory starts inside it,
+//! at most `rejoin_gap_s` after, are one visit ([`join_unseen_stays`]).
 
 use super::tracks::Track;
 
@@ -114,6 +119,85 @@ pub fn segment_visits(
     visits
 }
 
+/// Default of `rejoin_gap_s` (s): a feeding insect sits on a flower for seconds (the
+/// simulator's small preset loses hovering insects for 0.5–0.9 s at a flower), while
+/// another insect landing on the same flower within 5 s of the first one's last event is
+/// rare at the paper's visit rates.
+pub const DEFAULT_REJOIN_GAP_S: f64 = 5.0;
+
+/// A visit, and whether its trajectory begins (ends) inside the sphere: where the
+/// cameras found (lost) the insect at the flower.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeenVisit {
+    pub visit: Visit,
+    pub from_track_start: bool,
+    pub to_track_end: bool,
+}
+
+/// The visits of [`segment_visits`] with their [`SeenVisit`] flags (`inside` as given to
+/// it).
+pub fn seen_visits(track: &Track, inside: &[usize], visits: Vec<Visit>) -> Vec<SeenVisit> {
+    let count = visits.len();
+    let starts_inside = inside.first() == Some(&0);
+    let ends_inside = inside.last().is_some_and(|&i| i + 1 == track.len());
+    visits
+        .into_iter()
+        .enumerate()
+        .map(|(k, visit)| SeenVisit {
+            visit,
+            from_track_start: k == 0 && starts_inside,
+            to_track_end: k + 1 == count && ends_inside,
+        })
+        .collect()
+}
+
+/// Visits to one sphere, with each visit that ends with its trajectory joined to the
+/// next visit (of another trajectory) that begins with its trajectory inside the same
+/// sphere, at most `rejoin_gap_s` later and not before; the joined visit keeps the first
+/// trajectory's id. When several wait, the one lost last is taken (ties: the earlier
+/// visit). `rejoin_gap_s` 0 joins nothing. Returned in order of entry.
+pub fn join_unseen_stays(mut visits: Vec<SeenVisit>, rejoin_gap_s: f64) -> Vec<Visit> {
+    visits.sort_by(|a, b| {
+        a.visit
+            .t_enter_s
+            .total_cmp(&b.visit.t_enter_s)
+            .then(a.visit.trajectory_id.cmp(&b.visit.trajectory_id))
+    });
+    let mut out: Vec<Visit> = Vec::with_capacity(visits.len());
+    // Visits (index into `out`) whose insect was lost inside: (index, lost at, trajectory).
+    let mut waiting: Vec<(usize, f64, u32)> = Vec::new();
+    for v in visits {
+        let joined = if rejoin_gap_s > 0.0 && v.from_track_start {
+            let enter = v.visit.t_enter_s;
+            waiting
+                .iter()
+                .enumerate()
+                .filter(|(_, &(_, lost, id))| {
+                    id != v.visit.trajectory_id && lost <= enter && enter - lost <= rejoin_gap_s
+                })
+                .max_by(|(_, a), (_, b)| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+                .map(|(w, _)| w)
+        } else {
+            None
+        };
+        let at = match joined {
+            Some(w) => {
+                let (at, _, _) = waiting.swap_remove(w);
+                out[at].t_exit_s = out[at].t_exit_s.max(v.visit.t_exit_s);
+                at
+            }
+            None => {
+                out.push(v.visit);
+                out.len() - 1
+            }
+        };
+        if v.to_track_end {
+            waiting.push((at, v.visit.t_exit_s, v.visit.trajectory_id));
+        }
+    }
+    out
+}
+
 /// The indices of the points of `track` inside `sphere`, by brute force (what the
 /// index answers, for tests and for single trajectories).
 pub fn inside_indices(track: &Track, sphere: &Sphere) -> Vec<usize> {
@@ -133,6 +217,122 @@ pub fn inside_indices(track: &Track, sphere: &Sphere) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn seen(
+        trajectory_id: u32,
+        enter: f64,
+        exit: f64,
+        from_start: bool,
+        to_end: bool,
+    ) -> SeenVisit {
+        SeenVisit {
+            visit: Visit {
+                flower_id: 7,
+                trajectory_id,
+                t_enter_s: enter,
+                t_exit_s: exit,
+            },
+            from_track_start: from_start,
+            to_track_end: to_end,
+        }
+    }
+
+    fn spans(visits: &[Visit]) -> Vec<(u32, f64, f64)> {
+        visits
+            .iter()
+            .map(|v| (v.trajectory_id, v.t_enter_s, v.t_exit_s))
+            .collect()
+    }
+
+    #[test]
+    fn an_insect_lost_and_found_inside_the_sphere_makes_one_visit() {
+        // 1 is lost inside at 1.0 s, 2 found inside at 1.8 s and lost at 2.5 s, 3 found
+        // at 4.0 s: one visit from 0.5 s to 4.6 s, under 1's id. Times are sums of
+        // exactly representable values, so they compare exactly.
+        let visits = vec![
+            seen(3, 4.0, 4.6, true, false),
+            seen(1, 0.5, 1.0, false, true),
+            seen(2, 1.8, 2.5, true, true),
+        ];
+        assert_eq!(
+            spans(&join_unseen_stays(visits.clone(), 2.0)),
+            vec![(1, 0.5, 4.6)]
+        );
+        // Gaps longer than rejoin_gap_s, or joining switched off, leave them apart.
+        assert_eq!(
+            spans(&join_unseen_stays(visits.clone(), 1.0)),
+            vec![(1, 0.5, 2.5), (3, 4.0, 4.6)]
+        );
+        assert_eq!(join_unseen_stays(visits, 0.0).len(), 3);
+    }
+
+    #[test]
+    fn visits_that_leave_or_arrive_in_flight_or_overlap_are_not_joined() {
+        let cases = [
+            // The first flies out (not lost inside).
+            vec![
+                seen(1, 0.5, 1.0, false, false),
+                seen(2, 1.5, 2.0, true, false),
+            ],
+            // The second flies in (its trajectory began outside).
+            vec![
+                seen(1, 0.5, 1.0, false, true),
+                seen(2, 1.5, 2.0, false, false),
+            ],
+            // The second was already seen before the first was lost: two insects.
+            vec![
+                seen(1, 0.5, 1.0, false, true),
+                seen(2, 0.9, 2.0, true, false),
+            ],
+        ];
+        for visits in cases {
+            assert_eq!(
+                join_unseen_stays(visits.clone(), 5.0).len(),
+                2,
+                "{visits:?}"
+            );
+        }
+        // Two lost inside, one found: it continues the one lost last.
+        let joined = join_unseen_stays(
+            vec![
+                seen(1, 0.0, 1.0, false, true),
+                seen(2, 0.5, 1.5, false, true),
+                seen(3, 2.0, 3.0, true, false),
+            ],
+            5.0,
+        );
+        assert_eq!(spans(&joined), vec![(1, 0.0, 1.0), (2, 0.5, 3.0)]);
+    }
+
+    #[test]
+    fn the_flags_mark_trajectories_that_begin_or_end_inside() {
+        let track = Track {
+            id: 4,
+            t_s: vec![0.0, 1.0, 2.0, 3.0, 4.0],
+            position_m: vec![[0.0; 3]; 5],
+            speed_m_s: vec![0.0; 5],
+            first_point: 0,
+        };
+        let visits = |n: usize| {
+            (0..n)
+                .map(|k| Visit {
+                    flower_id: 1,
+                    trajectory_id: 4,
+                    t_enter_s: k as f64,
+                    t_exit_s: k as f64 + 0.5,
+                })
+                .collect::<Vec<_>>()
+        };
+        let flags = |inside: &[usize], n: usize| {
+            seen_visits(&track, inside, visits(n))
+                .iter()
+                .map(|v| (v.from_track_start, v.to_track_end))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(flags(&[0, 1, 3, 4], 2), vec![(true, false), (false, true)]);
+        assert_eq!(flags(&[1, 2], 1), vec![(false, false)]);
+        assert_eq!(flags(&[0, 1, 2, 3, 4], 1), vec![(true, true)]);
+    }
 
     /// Interpolated crossings on straight segments are exact up to rounding.
     const CROSSING_TOLERANCE_S: f64 = 1e-9;
