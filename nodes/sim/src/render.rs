@@ -121,22 +121,71 @@ impl RenderStats {
     }
 }
 
-const NO_LABEL: u32 = u32::MAX;
+/// Label index of a pixel no source has drawn yet (an event there counts as noise).
+const NO_LABEL: u16 = u16::MAX;
 
-fn pack(class: SourceClass, id: u32) -> u32 {
-    ((class as u32) << 24) | (id & 0x00FF_FFFF)
+/// The labels a recording's events can carry, indexed by the `u16` the pixels store:
+/// noise, the markers, the plants, the insects (as `session::label_palette`).
+struct LabelTable {
+    labels: Vec<Label>,
+    markers: usize,
+    plants: usize,
 }
 
-fn unpack(code: u32) -> Label {
-    let class = match code >> 24 {
-        1 => SourceClass::Marker,
-        2 => SourceClass::Plant,
-        3 => SourceClass::Insect,
-        _ => SourceClass::Noise,
-    };
-    Label {
-        class,
-        source_id: code & 0x00FF_FFFF,
+impl LabelTable {
+    fn new(scene: &Scene) -> Result<Self> {
+        let mut labels = vec![Label {
+            class: SourceClass::Noise,
+            source_id: 0,
+        }];
+        labels.extend((0..scene.world.markers.len() as u32).map(|m| Label {
+            class: SourceClass::Marker,
+            source_id: m,
+        }));
+        labels.extend(scene.plants.iter().map(|p| Label {
+            class: SourceClass::Plant,
+            source_id: p.stem_id,
+        }));
+        labels.extend(scene.insects.iter().map(|i| Label {
+            class: SourceClass::Insect,
+            source_id: i.id,
+        }));
+        if labels.len() >= usize::from(NO_LABEL) {
+            return Err(crate::error::SimError::Parameter {
+                field: "plants.*_count + insects.count",
+                value: labels.len().to_string(),
+                expected: "fewer than 65535 event sources (16-bit pixel labels)",
+            });
+        }
+        Ok(Self {
+            markers: scene.world.markers.len(),
+            plants: scene.plants.len(),
+            labels,
+        })
+    }
+
+    const NOISE: u16 = 0;
+
+    fn marker(&self, m: usize) -> u16 {
+        (1 + m) as u16
+    }
+
+    fn plant(&self, k: usize) -> u16 {
+        (1 + self.markers + k) as u16
+    }
+
+    fn insect(&self, k: usize) -> u16 {
+        (1 + self.markers + self.plants + k) as u16
+    }
+
+    fn get(&self, index: u16) -> Label {
+        self.labels
+            .get(usize::from(index))
+            .copied()
+            .unwrap_or(Label {
+                class: SourceClass::Noise,
+                source_id: 0,
+            })
     }
 }
 
@@ -166,43 +215,99 @@ struct Draw {
     depth_m: f64,
     shape: Shape,
     intensity: f32,
-    label: u32,
+    label: u16,
 }
 
-/// The state of one pixel.
+/// What drawing touches of a pixel (16 bytes, four to a cache line): each step reads
+/// and writes this for every pixel a source covers, most of which do not change.
 #[derive(Debug, Clone, Copy)]
-struct Pixel {
-    /// Time of the last event (refractory period), µs.
-    last_event_us: f64,
+struct Surface {
+    /// Step in which `composite` was last reset (wraps; see `Sensor::next_step`).
+    stamp: u16,
+    /// `LabelTable` index of the topmost source drawn here.
+    label: u16,
+    /// Brightness composited in the current step.
+    composite: f32,
     /// Brightness of the static background.
     background: f32,
+    /// The composite brightness `level` was computed from, or NaN while a crossing is
+    /// pending (held back by the refractory period): a pixel whose composite equals
+    /// `shown` cannot fire, so its `Contrast` record is not read.
+    shown: f32,
+}
+
+/// What only the contrast model touches of a pixel, for pixels whose brightness changed.
+#[derive(Debug, Clone, Copy)]
+struct Contrast {
+    /// Time of the last event (refractory period), µs.
+    last_event_us: f64,
     /// Log brightness at the last evaluation.
     level: f32,
     /// Log brightness of the last event (the contrast reference).
     reference: f32,
     threshold_on: f32,
     threshold_off: f32,
-    /// Brightness composited in the current step.
-    composite: f32,
-    /// The composite brightness `level` was computed from (skips the logarithm of
-    /// pixels whose brightness did not change).
-    shown: f32,
-    /// Step in which `composite` was last reset.
-    stamp: u32,
-    /// Packed label of the topmost source drawn here.
-    label: u32,
+}
+
+/// Side of the square tiles the per-pixel arrays are stored in, pixels.
+const TILE_PX: usize = 16;
+/// Pixels per tile.
+const TILE_PIXELS: usize = TILE_PX * TILE_PX;
+
+/// Where pixel (x, y) is stored: the arrays hold 16×16 tiles row by row, each tile's
+/// pixels row by row. A step draws thin, mostly vertical stems over hundreds of rows;
+/// in row-major order every row is another 4 KiB page (a TLB miss per pixel row), in
+/// tiles a 16-row stretch of stem shares one page of `Surface` records.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    height: usize,
+    tiles_x: usize,
+}
+
+impl Grid {
+    fn new(width: usize, height: usize) -> Self {
+        Self {
+            height,
+            tiles_x: width.div_ceil(TILE_PX),
+        }
+    }
+
+    /// Array length (the last tile column and row padded to full tiles).
+    fn len(&self) -> usize {
+        self.tiles_x * self.height.div_ceil(TILE_PX) * TILE_PIXELS
+    }
+
+    #[inline]
+    fn index(&self, x: usize, y: usize) -> usize {
+        ((y / TILE_PX) * self.tiles_x + x / TILE_PX) * TILE_PIXELS
+            + (y % TILE_PX) * TILE_PX
+            + x % TILE_PX
+    }
+
+    /// Pixel (x, y) of an array index.
+    #[inline]
+    fn coords(&self, index: usize) -> (usize, usize) {
+        let (tile, within) = (index / TILE_PIXELS, index % TILE_PIXELS);
+        (
+            (tile % self.tiles_x) * TILE_PX + within % TILE_PX,
+            (tile / self.tiles_x) * TILE_PX + within / TILE_PX,
+        )
+    }
 }
 
 /// Per-pixel state and scratch buffers of one camera.
 struct Sensor {
     width: usize,
     height: usize,
-    /// Per-pixel state, one record per pixel (the step loop touches all of it at
-    /// once, so one cache line per pixel instead of one per field).
-    pixels: Vec<Pixel>,
+    grid: Grid,
+    /// Per-pixel drawing state (hot: every covered pixel, every step).
+    surface: Vec<Surface>,
+    /// Per-pixel contrast state (only pixels whose brightness changed or that wait
+    /// for the refractory period).
+    contrast: Vec<Contrast>,
     touched_now: Vec<u32>,
     touched_prev: Vec<u32>,
-    step: u32,
+    step: u16,
 }
 
 impl Sensor {
@@ -239,63 +344,105 @@ impl Sensor {
         };
         let threshold_on = threshold(ev.threshold_on, rng);
         let threshold_off = threshold(ev.threshold_off, rng);
-        let pixels = background
+        let grid = Grid::new(width, height);
+        // Padding pixels of partial tiles are never drawn.
+        let padding_background = bg.intensity_min as f32;
+        let mut surface = vec![
+            Surface {
+                stamp: 0,
+                label: NO_LABEL,
+                composite: 0.0,
+                background: padding_background,
+                shown: padding_background,
+            };
+            grid.len()
+        ];
+        let padding_level = (padding_background + offset).ln();
+        let mut contrast = vec![
+            Contrast {
+                last_event_us: f64::NEG_INFINITY,
+                level: padding_level,
+                reference: padding_level,
+                threshold_on: ev.threshold_on as f32,
+                threshold_off: ev.threshold_off as f32,
+            };
+            grid.len()
+        ];
+        for (linear, (&b, (&on, &off))) in background
             .iter()
             .zip(threshold_on.iter().zip(&threshold_off))
-            .map(|(&b, (&on, &off))| {
-                let level = (b + offset).ln();
-                Pixel {
-                    last_event_us: f64::NEG_INFINITY,
-                    background: b,
-                    level,
-                    reference: level,
-                    threshold_on: on,
-                    threshold_off: off,
-                    composite: 0.0,
-                    shown: b,
-                    stamp: 0,
-                    label: NO_LABEL,
-                }
-            })
-            .collect();
+            .enumerate()
+        {
+            let i = grid.index(linear % width, linear / width);
+            surface[i].background = b;
+            surface[i].shown = b;
+            let level = (b + offset).ln();
+            contrast[i] = Contrast {
+                last_event_us: f64::NEG_INFINITY,
+                level,
+                reference: level,
+                threshold_on: on,
+                threshold_off: off,
+            };
+        }
         Self {
             width,
             height,
-            pixels,
+            grid,
+            surface,
+            contrast,
             touched_now: Vec::new(),
             touched_prev: Vec::new(),
             step: 0,
         }
     }
 
-    #[inline]
-    fn touch(&mut self, px: usize) {
-        if self.pixels[px].stamp != self.step {
-            self.pixels[px].stamp = self.step;
-            self.pixels[px].composite = self.pixels[px].background;
-            self.touched_now.push(px as u32);
+    /// Starts a step: the previous step's pixels become `touched_prev`. The stamp is 16
+    /// bits; when it wraps every stamp is cleared, so no pixel drawn 65535 steps ago can
+    /// pass for one drawn now.
+    fn next_step(&mut self) {
+        self.step = self.step.wrapping_add(1);
+        if self.step == 0 {
+            for s in &mut self.surface {
+                s.stamp = 0;
+            }
+            self.step = 1;
         }
+        std::mem::swap(&mut self.touched_now, &mut self.touched_prev);
+        self.touched_now.clear();
     }
 
     #[inline]
-    fn over(&mut self, px: usize, coverage: f32, intensity: f32, label: u32) {
+    fn touch(&mut self, px: usize) -> &mut Surface {
+        let step = self.step;
+        let s = &mut self.surface[px];
+        if s.stamp != step {
+            s.stamp = step;
+            s.composite = s.background;
+            self.touched_now.push(px as u32);
+        }
+        s
+    }
+
+    #[inline]
+    fn over(&mut self, px: usize, coverage: f32, intensity: f32, label: u16) {
         if coverage <= 0.0 {
             return;
         }
-        self.touch(px);
+        let s = self.touch(px);
         let c = coverage.min(1.0);
-        self.pixels[px].composite = self.pixels[px].composite * (1.0 - c) + c * intensity;
-        if c > 0.2 || self.pixels[px].label == NO_LABEL {
-            self.pixels[px].label = label;
+        s.composite = s.composite * (1.0 - c) + c * intensity;
+        if c > 0.2 || s.label == NO_LABEL {
+            s.label = label;
         }
     }
 
     #[inline]
-    fn add(&mut self, px: usize, amount: f32, label: u32) {
-        self.touch(px);
-        self.pixels[px].composite += amount;
-        if amount > 0.1 * self.pixels[px].background || self.pixels[px].label == NO_LABEL {
-            self.pixels[px].label = label;
+    fn add(&mut self, px: usize, amount: f32, label: u16) {
+        let s = self.touch(px);
+        s.composite += amount;
+        if amount > 0.1 * s.background || s.label == NO_LABEL {
+            s.label = label;
         }
     }
 
@@ -305,7 +452,7 @@ impl Sensor {
         b: Point2<f64>,
         radius_px: f64,
         intensity: f32,
-        label: u32,
+        label: u16,
     ) {
         let r_eff = radius_px.max(0.5);
         let scale = (radius_px / r_eff) as f32;
@@ -342,7 +489,7 @@ impl Sensor {
                 };
                 let d = (q - (a + ab * t)).norm();
                 let c = ((r_eff - d + 0.5).clamp(0.0, 1.0)) as f32 * scale;
-                self.over(y * self.width + x, c, intensity, label);
+                self.over(self.grid.index(x, y), c, intensity, label);
             }
         }
     }
@@ -353,7 +500,7 @@ impl Sensor {
         axis_a: Vector2<f64>,
         axis_b: Vector2<f64>,
         intensity: f32,
-        label: u32,
+        label: u16,
     ) {
         let det = axis_a.x * axis_b.y - axis_a.y * axis_b.x;
         if det.abs() < 1e-6 {
@@ -399,7 +546,7 @@ impl Sensor {
                     let radius_dir = d.norm() / rho;
                     ((1.0 - rho) * radius_dir + 0.5).clamp(0.0, 1.0)
                 };
-                self.over(y * self.width + x, c as f32, intensity, label);
+                self.over(self.grid.index(x, y), c as f32, intensity, label);
             }
         }
     }
@@ -469,11 +616,12 @@ impl EllipseExtent {
     }
 }
 
-/// The LED footprints of one camera: per marker, per ring, (pixel, weight) pairs.
+/// The LED footprints of one camera: per marker, per ring, (`Grid` index, weight) pairs.
 fn led_footprints(
     scene: &Scene,
     params: &SceneParams,
     camera: Camera,
+    grid: Grid,
 ) -> Vec<Vec<Vec<(u32, f32)>>> {
     let rig = &scene.rig;
     let (w, h) = (params.rig.width_px as i64, params.rig.height_px as i64);
@@ -535,6 +683,12 @@ fn led_footprints(
                             _ => merged.push((px, wt)),
                         }
                     }
+                    // Row-major order above (the order they are drawn in), stored
+                    // as the sensor's array index.
+                    for entry in &mut merged {
+                        let linear = entry.0 as usize;
+                        entry.0 = grid.index(linear % w as usize, linear / w as usize) as u32;
+                    }
                     merged
                 })
                 .collect()
@@ -556,6 +710,7 @@ pub fn render_recording(
     let mut noise_rng = SimRng::for_stream(seed, &format!("noise/{stream}"));
     let mut jitter_rng = SimRng::for_stream(seed, &format!("jitter/{stream}"));
     let mut sensor = Sensor::new(params, &mut pixel_rng);
+    let label_table = LabelTable::new(scene)?;
     let ev = &params.events;
     let rig = &scene.rig;
     let world = &scene.world;
@@ -564,7 +719,7 @@ pub fn render_recording(
     let duration_us = (recording.duration_s(params) * 1e6).round() as i64;
     let n_steps = (duration_us as f64 / dt_us).ceil() as u64;
     let leds = if recording == Recording::Calibration {
-        led_footprints(scene, params, camera)
+        led_footprints(scene, params, camera, sensor.grid)
     } else {
         Vec::new()
     };
@@ -588,7 +743,7 @@ pub fn render_recording(
     let mut block_x: Vec<u16> = Vec::new();
     let mut block_y: Vec<u16> = Vec::new();
     let mut block_p: Vec<u8> = Vec::new();
-    let mut block_label: Vec<u32> = Vec::new();
+    let mut block_label: Vec<u16> = Vec::new();
     let mut order: Vec<u32> = Vec::new();
     let mut columns = EventColumns::default();
     let mut labels: Vec<Label> = Vec::new();
@@ -606,12 +761,10 @@ pub fn render_recording(
             let t0 = step as f64 * dt_us;
             let t1 = t0 + dt_us;
             let t_s = t1 * 1e-6;
-            sensor.step = sensor.step.wrapping_add(1).max(1);
-            std::mem::swap(&mut sensor.touched_now, &mut sensor.touched_prev);
-            sensor.touched_now.clear();
+            sensor.next_step();
             draws.clear();
-            for plant in &scene.plants {
-                let label = pack(SourceClass::Plant, plant.stem_id);
+            for (k, plant) in scene.plants.iter().enumerate() {
+                let label = label_table.plant(k);
                 const STEM_SEGMENTS: usize = 4;
                 let mut prev: Option<(Point2<f64>, f64)> = None;
                 for k in 0..=STEM_SEGMENTS {
@@ -655,7 +808,7 @@ pub fn render_recording(
                 }
             }
             if recording == Recording::Measurement {
-                for insect in &scene.insects {
+                for (k, insect) in scene.insects.iter().enumerate() {
                     let Some(p) = insect.position_at(t_s) else {
                         continue;
                     };
@@ -667,7 +820,7 @@ pub fn render_recording(
                                 radius_px: 0.5 * f * insect.size_m / depth,
                             },
                             intensity: params.insects.intensity as f32,
-                            label: pack(SourceClass::Insect, insect.id),
+                            label: label_table.insect(k),
                         });
                     }
                 }
@@ -681,7 +834,7 @@ pub fn render_recording(
                                 depth_m: depth,
                                 shape: Shape::LedRing { marker: m, ring },
                                 intensity: params.markers.led_intensity as f32,
-                                label: pack(SourceClass::Marker, m as u32),
+                                label: label_table.marker(m),
                             });
                         }
                     }
@@ -718,7 +871,8 @@ pub fn render_recording(
                     }
                 }
             }
-            // Evaluate every pixel drawn now or in the previous step.
+            // Evaluate every pixel drawn now or in the previous step whose brightness
+            // changed or that has a crossing pending.
             let current = sensor.step;
             let n_now = sensor.touched_now.len();
             let n_prev = sensor.touched_prev.len();
@@ -727,35 +881,35 @@ pub fn render_recording(
                     sensor.touched_now[k] as usize
                 } else {
                     let px = sensor.touched_prev[k - n_now] as usize;
-                    if sensor.pixels[px].stamp == current {
+                    let s = &mut sensor.surface[px];
+                    if s.stamp == current {
                         continue;
                     }
-                    sensor.pixels[px].composite = sensor.pixels[px].background;
+                    s.composite = s.background;
                     px
                 };
-                let l0 = sensor.pixels[px].level;
-                let brightness = sensor.pixels[px].composite;
-                let l1 = if brightness == sensor.pixels[px].shown {
-                    l0
-                } else {
-                    sensor.pixels[px].shown = brightness;
-                    (brightness + offset).ln()
-                };
-                sensor.pixels[px].level = l1;
-                let mut reference = sensor.pixels[px].reference;
-                let mut last = sensor.pixels[px].last_event_us;
-                let (on, off) = (
-                    sensor.pixels[px].threshold_on,
-                    sensor.pixels[px].threshold_off,
-                );
-                loop {
+                let surface = sensor.surface[px];
+                let brightness = surface.composite;
+                if brightness == surface.shown {
+                    continue;
+                }
+                let pixel = &mut sensor.contrast[px];
+                let l0 = pixel.level;
+                // `shown` is NaN while a crossing is pending: the brightness may be
+                // the same, and then so is its logarithm.
+                let l1 = (brightness + offset).ln();
+                pixel.level = l1;
+                let mut reference = pixel.reference;
+                let mut last = pixel.last_event_us;
+                let (on, off) = (pixel.threshold_on, pixel.threshold_off);
+                let pending = loop {
                     let diff = l1 - reference;
                     let (target, polarity) = if diff >= on {
                         (reference + on, 1u8)
                     } else if diff <= -off {
                         (reference - off, 0u8)
                     } else {
-                        break;
+                        break false;
                     };
                     let span = l1 - l0;
                     let fraction = if span.abs() > 1e-9 {
@@ -766,7 +920,7 @@ pub fn render_recording(
                     let crossing = t0 + fraction * dt_us;
                     let fire = crossing.max(last + refractory);
                     if fire > t1 {
-                        break;
+                        break true;
                     }
                     reference = target;
                     last = fire;
@@ -774,13 +928,15 @@ pub fn render_recording(
                     let t_us = ((fire + latency) as i64)
                         .clamp(block_start_us, block_end_us.max(block_start_us + 1) - 1);
                     block_t.push(t_us);
-                    block_x.push((px % sensor.width) as u16);
-                    block_y.push((px / sensor.width) as u16);
+                    let (x, y) = sensor.grid.coords(px);
+                    block_x.push(x as u16);
+                    block_y.push(y as u16);
                     block_p.push(polarity);
-                    block_label.push(sensor.pixels[px].label);
-                }
-                sensor.pixels[px].reference = reference;
-                sensor.pixels[px].last_event_us = last;
+                    block_label.push(surface.label);
+                };
+                pixel.reference = reference;
+                pixel.last_event_us = last;
+                sensor.surface[px].shown = if pending { f32::NAN } else { brightness };
             }
             step += 1;
         }
@@ -795,7 +951,7 @@ pub fn render_recording(
             block_x.push((px % sensor.width) as u16);
             block_y.push((px / sensor.width) as u16);
             block_p.push(noise_rng.below(2) as u8);
-            block_label.push(pack(SourceClass::Noise, 0));
+            block_label.push(LabelTable::NOISE);
         }
         order.clear();
         order.extend(0..block_t.len() as u32);
@@ -808,11 +964,7 @@ pub fn render_recording(
         for &i in &order {
             let i = i as usize;
             columns.push(block_t[i], block_x[i], block_y[i], block_p[i]);
-            let label = unpack(if block_label[i] == NO_LABEL {
-                pack(SourceClass::Noise, 0)
-            } else {
-                block_label[i]
-            });
+            let label = label_table.get(block_label[i]);
             stats.per_class[label.class as usize] += 1;
             labels.push(label);
         }
@@ -826,7 +978,7 @@ impl Sensor {
     fn background_blend(&self, centre: Point2<f64>, intensity: f32, dim: f32) -> f32 {
         let x = (centre.x.max(0.0) as usize).min(self.width - 1);
         let y = (centre.y.max(0.0) as usize).min(self.height - 1);
-        let bg = self.pixels[y * self.width + x].background;
+        let bg = self.surface[self.grid.index(x, y)].background;
         bg + (intensity - bg) * dim
     }
 }
