@@ -12,7 +12,9 @@
 //! Environment: `SEGMENTATION_SEEDS` (default `1,2,3,4,5`), `SEGMENTATION_PRESETS`
 //! (default `small`; `small,default` for both), `SEGMENTATION_PARAMS` (parameter sets
 //! separated by `;`, each `name=value,name=value`, scored side by side on the same
-//! renders; default: the node's defaults).
+//! renders; default: the node's defaults), `SEGMENTATION_SCENES` (default
+//! `base,strong,noise`), `SEGMENTATION_CACHE` (a directory where renders are stored and
+//! read back, so that comparing parameter sets does not render again).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (house rules)
 
 use beeline_runtime::node::NodeConfig;
@@ -27,8 +29,8 @@ use segmentation::core::{Classifier, ClassifierSettings, EventClass};
 /// `SEED_1_*`. The guard allows 0.02 below each measured figure: enough for
 /// floating-point differences across platforms (the classifier is deterministic), small
 /// enough to catch a real regression.
-const SEED_1_PRECISION: f64 = 0.914;
-const SEED_1_RECALL: f64 = 0.958;
+const SEED_1_PRECISION: f64 = 0.985;
+const SEED_1_RECALL: f64 = 0.981;
 /// Slack under the measured figures (see above).
 const REGRESSION_SLACK: f64 = 0.02;
 
@@ -55,6 +57,10 @@ struct Score {
     /// after a true insect event: most likely the insect uncovering the plant (the
     /// simulator labels an event with what the pixel shows after the change).
     fp_plant_after_insect: u64,
+    /// False positives in tracks where most insect events are false (the classifier took
+    /// a plant for an insect), the rest were in tracks of real insects (what is next to
+    /// an insect).
+    fp_in_plant_tracks: u64,
 }
 
 /// Neighbourhood radius (px) and age (µs) of the trailing-edge diagnostic: an insect a
@@ -70,6 +76,7 @@ impl Score {
         self.fp_plant += other.fp_plant;
         self.fn_noise += other.fn_noise;
         self.fp_plant_after_insect += other.fp_plant_after_insect;
+        self.fp_in_plant_tracks += other.fp_in_plant_tracks;
     }
     fn precision(&self) -> f64 {
         self.tp as f64 / (self.tp + self.fp).max(1) as f64
@@ -87,59 +94,101 @@ impl Score {
     }
 }
 
-/// Classifies the rendered blocks as they come, with several classifiers at once.
-struct ScoringSink {
-    classifiers: Vec<Classifier>,
-    scores: Vec<Score>,
+/// One camera of a rendered measurement recording: the events and their truth classes.
+#[derive(Debug, Default)]
+struct Rendered {
     width: usize,
-    /// Last true insect event per pixel, µs.
-    last_insect_us: Vec<i64>,
+    height: usize,
+    t_us: Vec<i64>,
+    x: Vec<u16>,
+    y: Vec<u16>,
+    class: Vec<SourceClass>,
 }
 
-impl ScoringSink {
-    fn insect_just_before(&self, t_us: i64, x: usize, y: usize) -> bool {
-        let height = self.last_insect_us.len() / self.width;
-        (y.saturating_sub(TRAILING_EDGE_PX)..=(y + TRAILING_EDGE_PX).min(height - 1)).any(|ny| {
-            (x.saturating_sub(TRAILING_EDGE_PX)..=(x + TRAILING_EDGE_PX).min(self.width - 1))
-                .any(|nx| t_us - self.last_insect_us[ny * self.width + nx] <= TRAILING_EDGE_US)
-        })
-    }
-}
+/// Collects the rendered blocks.
+struct CollectingSink<'a>(&'a mut Rendered);
 
-impl EventSink for ScoringSink {
+impl EventSink for CollectingSink<'_> {
     fn write_block(
         &mut self,
         events: &EventColumns,
         labels: &[Label],
     ) -> beeline_sim::error::Result<()> {
-        for (i, label) in labels.iter().enumerate().take(events.len()) {
-            let (x, y) = (usize::from(events.x[i]), usize::from(events.y[i]));
-            let after_insect =
-                label.class == SourceClass::Plant && self.insect_just_before(events.t_us[i], x, y);
-            if label.class == SourceClass::Insect {
-                self.last_insect_us[y * self.width + x] = events.t_us[i];
-            }
-            for (classifier, score) in self.classifiers.iter_mut().zip(&mut self.scores) {
-                let class = classifier.classify(events.t_us[i], events.x[i], events.y[i]);
-                let insect = class == EventClass::Insect;
-                let truth = label.class == SourceClass::Insect;
-                match (insect, truth) {
-                    (true, true) => score.tp += 1,
-                    (true, false) => {
-                        score.fp += 1;
-                        score.fp_plant += u64::from(label.class == SourceClass::Plant);
-                        score.fp_plant_after_insect += u64::from(after_insect);
-                    }
-                    (false, true) => {
-                        score.fn_ += 1;
-                        score.fn_noise += u64::from(class == EventClass::Noise);
-                    }
-                    _ => {}
-                }
-            }
-        }
+        let n = events.len().min(labels.len());
+        self.0.t_us.extend_from_slice(&events.t_us[..n]);
+        self.0.x.extend_from_slice(&events.x[..n]);
+        self.0.y.extend_from_slice(&events.y[..n]);
+        self.0.class.extend(labels[..n].iter().map(|l| l.class));
         Ok(())
     }
+}
+
+/// FNV-1a of the scene parameters' debug text: the cache key of a render, so a change of
+/// a preset renders again.
+fn params_key(params: &SceneParams) -> u64 {
+    format!("{params:?}")
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+}
+
+/// Renders one camera of the measurement recording, or reads it back from the directory
+/// `SEGMENTATION_CACHE` names (when set) where an earlier run stored it: rendering
+/// dominates the time of the table, and the classifier is what is being compared.
+fn render(params: &SceneParams, seed: u64, camera: Camera) -> Rendered {
+    let cache = std::env::var_os("SEGMENTATION_CACHE").map(|dir| {
+        std::path::PathBuf::from(dir).join(format!(
+            "{:016x}-{seed}-{}.bin",
+            params_key(params),
+            camera.name()
+        ))
+    });
+    let width = usize::try_from(params.rig.width_px).unwrap();
+    let height = usize::try_from(params.rig.height_px).unwrap();
+    if let Some(bytes) = cache.as_ref().and_then(|path| std::fs::read(path).ok()) {
+        // Records of 13 bytes: t_us (i64 LE), x, y (u16 LE), class code.
+        let mut r = Rendered {
+            width,
+            height,
+            ..Rendered::default()
+        };
+        for rec in bytes.chunks_exact(13) {
+            r.t_us
+                .push(i64::from_le_bytes(rec[0..8].try_into().unwrap()));
+            r.x.push(u16::from_le_bytes(rec[8..10].try_into().unwrap()));
+            r.y.push(u16::from_le_bytes(rec[10..12].try_into().unwrap()));
+            r.class.push(SourceClass::ALL[usize::from(rec[12])]);
+        }
+        return r;
+    }
+    let scene = Scene::build(params, seed).unwrap();
+    let mut r = Rendered {
+        width,
+        height,
+        ..Rendered::default()
+    };
+    render_recording(
+        &scene,
+        params,
+        Recording::Measurement,
+        camera,
+        seed,
+        &mut CollectingSink(&mut r),
+    )
+    .unwrap();
+    if let Some(path) = cache {
+        let mut bytes = Vec::with_capacity(r.t_us.len() * 13);
+        for i in 0..r.t_us.len() {
+            bytes.extend_from_slice(&r.t_us[i].to_le_bytes());
+            bytes.extend_from_slice(&r.x[i].to_le_bytes());
+            bytes.extend_from_slice(&r.y[i].to_le_bytes());
+            bytes.push(r.class[i] as u8);
+        }
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, bytes).unwrap();
+    }
+    r
 }
 
 /// Renders one camera of the measurement recording and scores every settings set on it.
@@ -149,28 +198,70 @@ fn score_recording(
     camera: Camera,
     settings: &[ClassifierSettings],
 ) -> Vec<Score> {
-    let scene = Scene::build(params, seed).unwrap();
-    let width = u16::try_from(params.rig.width_px).unwrap();
-    let height = u16::try_from(params.rig.height_px).unwrap();
-    let mut sink = ScoringSink {
-        classifiers: settings
-            .iter()
-            .map(|s| Classifier::new(*s, width, height))
-            .collect(),
-        scores: vec![Score::default(); settings.len()],
-        width: usize::from(width),
-        last_insect_us: vec![i64::MIN / 4; usize::from(width) * usize::from(height)],
+    let r = render(params, seed, camera);
+    let (width, height) = (r.width, r.height);
+    // Last true insect event per pixel, µs (the trailing-edge diagnostic).
+    let mut last_insect_us = vec![i64::MIN / 4; width * height];
+    let insect_just_before = |last: &[i64], t_us: i64, x: usize, y: usize| {
+        (y.saturating_sub(TRAILING_EDGE_PX)..=(y + TRAILING_EDGE_PX).min(height - 1)).any(|ny| {
+            (x.saturating_sub(TRAILING_EDGE_PX)..=(x + TRAILING_EDGE_PX).min(width - 1))
+                .any(|nx| t_us - last[ny * width + nx] <= TRAILING_EDGE_US)
+        })
     };
-    render_recording(
-        &scene,
-        params,
-        Recording::Measurement,
-        camera,
-        seed,
-        &mut sink,
-    )
-    .unwrap();
-    sink.scores
+    let (w16, h16) = (
+        u16::try_from(width).unwrap(),
+        u16::try_from(height).unwrap(),
+    );
+    let mut classifiers: Vec<Classifier> = settings
+        .iter()
+        .map(|s| Classifier::new(*s, w16, h16))
+        .collect();
+    let mut scores = vec![Score::default(); settings.len()];
+    // Per classifier: (true, false) insect events per track.
+    let mut per_track: Vec<std::collections::HashMap<u64, (u64, u64)>> =
+        vec![Default::default(); settings.len()];
+    for i in 0..r.t_us.len() {
+        let (t_us, truth_class) = (r.t_us[i], r.class[i]);
+        let (x, y) = (usize::from(r.x[i]), usize::from(r.y[i]));
+        let after_insect =
+            truth_class == SourceClass::Plant && insect_just_before(&last_insect_us, t_us, x, y);
+        if truth_class == SourceClass::Insect {
+            last_insect_us[y * width + x] = t_us;
+        }
+        let truth = truth_class == SourceClass::Insect;
+        for ((classifier, score), tracks) in
+            classifiers.iter_mut().zip(&mut scores).zip(&mut per_track)
+        {
+            let class = classifier.classify(t_us, r.x[i], r.y[i]);
+            if class == EventClass::Insect {
+                if let Some(track) = classifier.last_track() {
+                    let entry = tracks.entry(track).or_default();
+                    if truth {
+                        entry.0 += 1;
+                    } else {
+                        entry.1 += 1;
+                    }
+                }
+            }
+            match (class == EventClass::Insect, truth) {
+                (true, true) => score.tp += 1,
+                (true, false) => {
+                    score.fp += 1;
+                    score.fp_plant += u64::from(truth_class == SourceClass::Plant);
+                    score.fp_plant_after_insect += u64::from(after_insect);
+                }
+                (false, true) => {
+                    score.fn_ += 1;
+                    score.fn_noise += u64::from(class == EventClass::Noise);
+                }
+                _ => {}
+            }
+        }
+    }
+    for (score, tracks) in scores.iter_mut().zip(&per_track) {
+        score.fp_in_plant_tracks = tracks.values().filter(|(t, f)| f > t).map(|(_, f)| f).sum();
+    }
+    scores
 }
 
 #[test]
@@ -239,11 +330,16 @@ fn scene_variants(preset: &str) -> Vec<(String, SceneParams)> {
     strong.plants.sway_frequency_hz = frequency_hz;
     let mut noisy = base.clone();
     noisy.events.noise_hz_per_px = 1.0;
-    vec![
-        (preset.to_string(), base),
-        (format!("{preset}, --wind strong"), strong),
-        (format!("{preset}, --noise-hz-per-px 1.0"), noisy),
+    let wanted = env_list("SEGMENTATION_SCENES", "base,strong,noise");
+    [
+        ("base", preset.to_string(), base),
+        ("strong", format!("{preset}, --wind strong"), strong),
+        ("noise", format!("{preset}, --noise-hz-per-px 1.0"), noisy),
     ]
+    .into_iter()
+    .filter(|(key, _, _)| wanted.iter().any(|w| w == key))
+    .map(|(_, label, params)| (label, params))
+    .collect()
 }
 
 #[test]
@@ -282,7 +378,7 @@ fn robustness_table() {
                 for (c, camera) in [Camera::Left, Camera::Right].into_iter().enumerate() {
                     let t = totals[s][c];
                     println!(
-                        "| {scene_label} | all {} seeds | {} | {:.3} | {:.3} | {:.3} | worst F1 {:.3} | {set_label} | FP {} ({} plant, {} of them just after an insect) FN {} ({} as noise) TP {}",
+                        "| {scene_label} | all {} seeds | {} | {:.3} | {:.3} | {:.3} | worst F1 {:.3} | {set_label} | FP {} ({} plant, {} of them just after an insect) FN {} ({} as noise) TP {} FP in plant tracks {}",
                         seeds.len(),
                         camera.name(),
                         t.precision(),
@@ -294,7 +390,8 @@ fn robustness_table() {
                         t.fp_plant_after_insect,
                         t.fn_,
                         t.fn_noise,
-                        t.tp
+                        t.tp,
+                        t.fp_in_plant_tracks
                     );
                 }
             }
