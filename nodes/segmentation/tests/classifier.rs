@@ -85,3 +85,26 @@ fn isolated_events_are_noise() {
         assert_eq!(class, EventClass::Noise, "event {i}");
     }
 }
+
+#[test]
+fn planes_rebased_after_a_long_gap_classify_as_a_fresh_start() {
+    // One event, then the flying disc 2^30 µs (≈ 18 min) later: the per-pixel planes
+    // move their 32-bit origin; the old event is forgotten, so every class equals the
+    // one a classifier that never saw it gives.
+    let offset_us = (1i64 << 30) + 1000;
+    let events = render(|t, x, y| {
+        let (cx, cy) = (20.0 + 1000.0 * t, 40.0 + 200.0 * t);
+        (x - cx).powi(2) + (y - cy).powi(2) <= 16.0
+    });
+    let mut rebased = classifier();
+    rebased.classify(0, 25, 40);
+    let mut fresh = classifier();
+    for &(t_us, x, y) in &events {
+        let t_us = t_us + offset_us;
+        assert_eq!(
+            rebased.classify(t_us, x, y),
+            fresh.classify(t_us, x, y),
+            "event at {t_us} µs, ({x}, {y})"
+        );
+    }
+}

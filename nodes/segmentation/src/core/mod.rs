@@ -76,6 +76,9 @@ const FAST_WEIGHT: f32 = 0.1;
 /// and a plant edge inside the gate should pull it little.
 const SLOW_WEIGHT: f32 = 0.02;
 
+/// How often dead tracks are swept out of the list, µs.
+const SWEEP_US: i64 = 1000;
+
 /// One insect (or a candidate): a compact blob followed by its events.
 #[derive(Debug, Clone, Copy)]
 struct Track {
@@ -95,8 +98,27 @@ struct Track {
     id: u64,
 }
 
-/// Sentinel for "never": far enough in the past that no window reaches it.
-const NEVER: i64 = i64::MIN / 4;
+/// Sentinel for "never" in the per-pixel planes (µs relative to the origin): further in
+/// the past than any window (the longest, `revisit_window_ms` and `hover_max_ms`, are at
+/// most 600 s, 6·10⁸ µs, below 2³⁰).
+const NEVER: i32 = -(1 << 30);
+/// The per-pixel planes hold 32-bit times relative to an origin (half the memory of 64
+/// bits, so the planes of a 1280×720 sensor stay in cache); when an event is this far
+/// past the origin, the origin moves to it and the planes are shifted (entries that fall
+/// below `NEVER` become `NEVER`): once every ≈ 18 minutes of recording.
+const REBASE_US: i64 = 1 << 30;
+
+impl Track {
+    /// A confirmed track lives `insect_memory_us` after its last event and `hover_max_us`
+    /// after its last fast one; a candidate `confirm_window_us` after it started.
+    fn alive(&self, t_us: i64, s: &ClassifierSettings) -> bool {
+        if self.confirmed {
+            t_us - self.last_us <= s.insect_memory_us && t_us - self.last_fast_us <= s.hover_max_us
+        } else {
+            t_us - self.born_us <= s.confirm_window_us
+        }
+    }
+}
 
 /// The streaming classifier of one camera; owns its per-pixel and per-cell buffers.
 #[derive(Debug, Clone)]
@@ -104,14 +126,19 @@ pub struct Classifier {
     settings: ClassifierSettings,
     width: usize,
     height: usize,
-    /// Last event time per pixel (both polarities), µs.
-    last_us: Vec<i64>,
-    /// Last supported (not noise) event per pixel, µs.
-    signal_us: Vec<i64>,
-    /// End of the burst of supported events before the current one, per pixel, µs.
-    previous_burst_us: Vec<i64>,
+    /// Time the per-pixel planes are relative to, µs (`None` before the first event).
+    origin_us: Option<i64>,
+    /// Last event time per pixel (both polarities), µs from `origin_us`.
+    last_us: Vec<i32>,
+    /// Last supported (not noise) event per pixel, µs from `origin_us`.
+    signal_us: Vec<i32>,
+    /// End of the burst of supported events before the current one, per pixel, µs from
+    /// `origin_us`.
+    previous_burst_us: Vec<i32>,
     /// Live tracks (confirmed insects and candidates), at most `MAX_TRACKS`.
     tracks: Vec<Track>,
+    /// When dead tracks were last swept out, µs.
+    swept_us: i64,
     /// Tracks started so far.
     tracks_started: u64,
     /// The track of the last event classified insect.
@@ -126,10 +153,12 @@ impl Classifier {
             settings,
             width,
             height,
+            origin_us: None,
             last_us: vec![NEVER; width * height],
             signal_us: vec![NEVER; width * height],
             previous_burst_us: vec![NEVER; width * height],
             tracks: Vec::with_capacity(MAX_TRACKS),
+            swept_us: i64::MIN / 4,
             tracks_started: 0,
             last_track: None,
         }
@@ -143,17 +172,17 @@ impl Classifier {
             return EventClass::Noise;
         }
         let s = self.settings;
-        let supported = self.support(t_us, x, y) >= s.min_support;
+        let r = self.relative(t_us);
+        let supported = self.support(r, x, y) >= s.min_support;
         let pixel = y * self.width + x;
         let revisited = supported && {
-            if t_us - self.signal_us[pixel] > s.revisit_gap_us {
+            if r - i64::from(self.signal_us[pixel]) > s.revisit_gap_us {
                 self.previous_burst_us[pixel] = self.signal_us[pixel];
             }
-            self.signal_us[pixel] = t_us;
-            t_us - self.previous_burst_us[pixel] <= s.revisit_window_us
+            self.signal_us[pixel] = r as i32;
+            r - i64::from(self.previous_burst_us[pixel]) <= s.revisit_window_us
         };
-        let fast =
-            supported && !revisited && self.speed_px_s(t_us, x, y) >= s.min_insect_speed_px_s;
+        let fast = supported && !revisited && self.speed_px_s(r, x, y) >= s.min_insect_speed_px_s;
         let class = if supported {
             self.track(t_us, x as f32, y as f32, fast)
         } else if self.in_confirmed_track(t_us, x as f32, y as f32) {
@@ -163,8 +192,30 @@ impl Classifier {
         } else {
             EventClass::Noise
         };
-        self.last_us[pixel] = t_us;
+        self.last_us[pixel] = r as i32;
         class
+    }
+
+    /// `t_us` relative to the planes' origin (set by the first event, moved forward
+    /// every `REBASE_US`), within the 32-bit range of the planes.
+    fn relative(&mut self, t_us: i64) -> i64 {
+        let origin = *self.origin_us.get_or_insert(t_us);
+        let r = t_us - origin;
+        if r < REBASE_US {
+            // A clock far behind the origin (corrupt input) reads as "long ago".
+            return r.max(i64::from(NEVER) + 1);
+        }
+        for plane in [
+            &mut self.last_us,
+            &mut self.signal_us,
+            &mut self.previous_burst_us,
+        ] {
+            for e in plane.iter_mut() {
+                *e = (i64::from(*e) - r).max(i64::from(NEVER)) as i32;
+            }
+        }
+        self.origin_us = Some(t_us);
+        0
     }
 
     fn support(&self, t_us: i64, x: usize, y: usize) -> u32 {
@@ -173,7 +224,7 @@ impl Classifier {
         for ny in y.saturating_sub(1)..=(y + 1).min(self.height - 1) {
             let row = ny * self.width;
             for nx in x.saturating_sub(1)..=(x + 1).min(self.width - 1) {
-                if (nx, ny) != (x, y) && self.last_us[row + nx] >= since {
+                if (nx, ny) != (x, y) && i64::from(self.last_us[row + nx]) >= since {
                     count += 1;
                 }
             }
@@ -191,7 +242,7 @@ impl Classifier {
         for ny in y.saturating_sub(2)..=(y + 2).min(self.height - 1) {
             let row = ny * self.width;
             for nx in x.saturating_sub(2)..=(x + 2).min(self.width - 1) {
-                let t = self.last_us[row + nx];
+                let t = i64::from(self.last_us[row + nx]);
                 if (nx, ny) == (x, y) || t < since {
                     continue;
                 }
@@ -254,7 +305,7 @@ impl Classifier {
             return false;
         }
         let reach = 2.0 * self.settings.track_radius_px;
-        let since = t_us - self.settings.blob_window_us;
+        let since = t_us - self.origin_us.unwrap_or(t_us) - self.settings.blob_window_us;
         let (cx, cy) = (f64::from(k.x), f64::from(k.y));
         let x0 = (cx - reach).floor().max(0.0) as usize;
         let y0 = (cy - reach).floor().max(0.0) as usize;
@@ -266,7 +317,7 @@ impl Classifier {
             let ry = y as f64 - cy;
             for (x, &t) in row.iter().enumerate().take(x1 + 1).skip(x0) {
                 let rx = x as f64 - cx;
-                if t >= since && rx * rx + ry * ry <= reach * reach {
+                if i64::from(t) >= since && rx * rx + ry * ry <= reach * reach {
                     n += 1.0;
                     sx += rx;
                     sy += ry;
@@ -297,8 +348,8 @@ impl Classifier {
         let gate = (s.track_radius_px * s.track_radius_px) as f32;
         self.tracks.iter().any(|k| {
             k.confirmed
-                && t_us - k.last_us <= s.insect_memory_us
                 && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= gate
+                && k.alive(t_us, &s)
         })
     }
 
@@ -306,18 +357,17 @@ impl Classifier {
     /// confirmed, live track (which it moves); a fast event elsewhere starts a candidate.
     fn track(&mut self, t_us: i64, x: f32, y: f32, fast: bool) -> EventClass {
         let s = self.settings;
-        self.tracks.retain(|k| {
-            if k.confirmed {
-                t_us - k.last_us <= s.insect_memory_us && t_us - k.last_fast_us <= s.hover_max_us
-            } else {
-                t_us - k.born_us <= s.confirm_window_us
-            }
-        });
+        // Dead tracks are skipped below and swept out once a millisecond (or when the
+        // list is full), not on every event.
+        if t_us - self.swept_us >= SWEEP_US || self.tracks.len() == MAX_TRACKS {
+            self.tracks.retain(|k| k.alive(t_us, &s));
+            self.swept_us = t_us;
+        }
         let gate = (s.track_radius_px * s.track_radius_px) as f32;
         let mut nearest: Option<(usize, f32)> = None;
         for (i, k) in self.tracks.iter().enumerate() {
             let d = (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y);
-            if d <= gate && nearest.is_none_or(|(_, best)| d < best) {
+            if d <= gate && k.alive(t_us, &s) && nearest.is_none_or(|(_, best)| d < best) {
                 nearest = Some((i, d));
             }
         }
