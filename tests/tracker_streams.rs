@@ -331,11 +331,12 @@ fn synthetic_scene_is_tracked_within_the_acceptance_figures() {
         .all(|w| w[0].start_ns <= w[1].start_ns));
     let strips: usize = markers.iter().map(|m| m.markers.len()).sum();
     assert_eq!(strips, trajectories.len());
-    // Published while the recording goes on: the first ones well before its end, and
-    // never before their last point plus the gap.
+    // Published while the recording goes on: the first one before its end (a closed
+    // trajectory waits up to another gap for a cluster near its end that may continue
+    // it), and never before its last point plus the gap.
     let gap_ns = (TrackerConfig::default().segment.gap_ms * 1e6) as i64;
     assert!(
-        published[0].0 < end_ns - gap_ns,
+        published[0].0 < end_ns,
         "first published at {}",
         published[0].0
     );

@@ -14,6 +14,15 @@ use beeline_runtime::RuntimeError;
 /// position, only how densely a still insect is written.
 pub const MAX_CURVE_INTERVAL_MS: f64 = 20.0;
 
+/// A trajectory that never leaves a 5 cm ball around its median position ... (m). An
+/// insect comes and goes (it travels tens of centimetres in view); a spot of the scene
+/// that the segmentation mistakes for an insect sways in place (strong wind: ±4 cm).
+pub const STILL_EXTENT_M: f64 = 0.05;
+/// ... and gathers fewer than 1000 points per second is clutter, dropped. Measured on
+/// `beeline sim` small seeds 1-5: such clutter tracks held 150-350 points/s, insect
+/// trajectories 10 000-53 000 points/s (averaged over their hovering and sitting too).
+pub const STILL_MIN_POINTS_PER_S: f64 = 1000.0;
+
 /// Parameters of the tracker node (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
@@ -42,6 +51,8 @@ impl Default for TrackerConfig {
                 split_coast_ms: 100.0,
                 min_points: 50,
                 min_duration_ms: 100.0,
+                still_extent_m: STILL_EXTENT_M,
+                still_min_points_per_s: STILL_MIN_POINTS_PER_S,
             },
             curve: CurveParams {
                 median_window: 5,
@@ -129,6 +140,8 @@ impl TrackerConfig {
             min_duration_ms: p
                 .doc("Trajectories shorter than this are dropped as noise.")
                 .f64_in("min_duration_ms", d.segment.min_duration_ms, 0.0..=3_600_000.0)?,
+            still_extent_m: d.segment.still_extent_m,
+            still_min_points_per_s: d.segment.still_min_points_per_s,
         };
         let curve = CurveParams {
             median_window: p

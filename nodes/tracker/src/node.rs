@@ -157,6 +157,10 @@ fn report_drops(drops: Drops, out: &mut Outbox) {
     );
     out.count_dropped("points of trajectories too small", drops.small_track_points);
     out.count_dropped(
+        "points of still, sparse trajectories (clutter)",
+        drops.still_track_points,
+    );
+    out.count_dropped(
         "points of side blobs beside a track",
         drops.side_blob_points,
     );

@@ -55,6 +55,11 @@ pub struct SegmentParams {
     pub min_points: u64,
     /// Tracks shorter than this are dropped (ms).
     pub min_duration_ms: f64,
+    /// A track whose samples all stay within this of their median position (m) ...
+    pub still_extent_m: f64,
+    /// ... and that gathered fewer points than this per second of its duration is
+    /// clutter (a flickering or swaying spot of the scene), not an insect: dropped.
+    pub still_min_points_per_s: f64,
 }
 
 /// Counters of what the segmentation dropped.
@@ -66,6 +71,8 @@ pub struct Drops {
     pub non_finite_points: u64,
     /// Points of tracks below `min_points` / `min_duration_ms`.
     pub small_track_points: u64,
+    /// Points of still, sparse tracks (`still_extent_m`, `still_min_points_per_s`).
+    pub still_track_points: u64,
     /// Points of side blobs of unsplit clusters (outliers beside the track).
     pub side_blob_points: u64,
     /// Clusters closed at `max_trajectory_s`.
@@ -78,6 +85,7 @@ impl Drops {
         self.late_points += other.late_points;
         self.non_finite_points += other.non_finite_points;
         self.small_track_points += other.small_track_points;
+        self.still_track_points += other.still_track_points;
         self.side_blob_points += other.side_blob_points;
         self.tracks_cut_at_max_length += other.tracks_cut_at_max_length;
     }
@@ -150,6 +158,9 @@ struct Cluster {
     first_t_ns: i64,
     last_t_ns: i64,
     last_mod: [f64; 3],
+    /// Bounding box of its cube centroids (mod units).
+    min_mod: [f64; 3],
+    max_mod: [f64; 3],
     point_count: u64,
     /// The quiet cluster this one continues once it holds `min_points` points (a node
     /// of it; resolve with `find`).
@@ -234,6 +245,31 @@ impl Segmenter {
             .flatten()
             .min()
             .unwrap_or(i64::MIN)
+    }
+
+    /// Whether a cluster that begins after `after_ns`, at most at `until_ns`, within
+    /// `radius_mod` of `at_mod` may still be open or come: the watermark has not passed
+    /// `until_ns`, or such an open cluster reaches that close (its bounding box).
+    pub fn may_start_within(
+        &self,
+        after_ns: i64,
+        until_ns: i64,
+        at_mod: &[f64; 3],
+        radius_mod: f64,
+    ) -> bool {
+        let boundary = self
+            .next_slice
+            .map_or(i64::MIN, |s| s.saturating_mul(self.slice_ns));
+        boundary <= until_ns
+            || self.clusters.values().any(|c| {
+                let gap2: f64 = (0..3)
+                    .map(|k| {
+                        let outside = (c.min_mod[k] - at_mod[k]).max(at_mod[k] - c.max_mod[k]);
+                        outside.max(0.0).powi(2)
+                    })
+                    .sum();
+                c.first_t_ns > after_ns && c.first_t_ns <= until_ns && gap2 <= radius_mod.powi(2)
+            })
     }
 
     /// Open clusters and cubes held (for memory checks).
@@ -370,6 +406,10 @@ impl Segmenter {
                 kept.last_t_ns = absorbed.last_t_ns;
                 kept.last_mod = absorbed.last_mod;
             }
+            for axis in 0..3 {
+                kept.min_mod[axis] = kept.min_mod[axis].min(absorbed.min_mod[axis]);
+                kept.max_mod[axis] = kept.max_mod[axis].max(absorbed.max_mod[axis]);
+            }
             kept.point_count += absorbed.point_count;
             kept.cubes.extend(absorbed.cubes);
             kept.nodes.extend(absorbed.nodes);
@@ -390,6 +430,8 @@ impl Segmenter {
                 first_t_ns: cube.min_t_ns,
                 last_t_ns: cube.max_t_ns,
                 last_mod: mean_mod,
+                min_mod: mean_mod,
+                max_mod: mean_mod,
                 point_count: cube.count,
                 predecessor: None,
                 cubes: vec![cube],

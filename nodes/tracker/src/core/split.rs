@@ -23,6 +23,12 @@ pub struct RawTrack {
     pub raw_point_count: u64,
     /// Samples in time order.
     pub samples: Vec<Sample>,
+    /// First point of the cluster it came from (ns).
+    pub cluster_start_ns: i64,
+    /// Log-scaled position (mod units) of its first and last sample.
+    pub first_mod: [f64; 3],
+    /// See `first_mod`.
+    pub last_mod: [f64; 3],
 }
 
 /// The points of one slice's connected cubes.
@@ -195,14 +201,16 @@ fn follow(slices: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> {
     stitch(followers.into_iter().map(|f| f.blobs).collect(), params)
 }
 
-/// Joins a track that ended to one that began after it, within `split_coast_ms` and
+/// Joins a track that ended to one that began after it, within `gap_ms` and
 /// `rejoin_radius_mod` of its end (nearest first): a follower that lost its insect while
 /// coasting through a merge (its constant-velocity guess drifted off a turn) and the one
-/// that picked the insect up again are one flight.
+/// that picked the insect up again are one flight, and so are the flight before and after
+/// an insect sat still (no events) at a flower — the same rule by which the segmenter
+/// continues a quiet cluster, so a cluster that is split keeps what an unsplit one keeps.
 fn stitch(mut tracks: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> {
     tracks.retain(|t| !t.is_empty());
     tracks.sort_by_key(|t| t.first().map_or(i64::MAX, |b| b.min_t_ns));
-    let coast_ns = params.split_coast_ms * 1e6;
+    let max_gap_ns = params.gap_ms * 1e6;
     let radius2 = params.rejoin_radius_mod.powi(2);
     let mut chains: Vec<Vec<Blob>> = Vec::new();
     for track in tracks {
@@ -217,7 +225,7 @@ fn stitch(mut tracks: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> 
                 let last = chain.last()?;
                 let gap_ns = start_ns - last.max_t_ns as f64;
                 let d2 = distance2(&last.mean_mod(), &start_mod);
-                (gap_ns > 0.0 && gap_ns <= coast_ns && d2 <= radius2).then_some((d2, c))
+                (gap_ns > 0.0 && gap_ns <= max_gap_ns && d2 <= radius2).then_some((d2, c))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         match best {
@@ -228,12 +236,15 @@ fn stitch(mut tracks: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> 
     chains
 }
 
-fn raw_track(blobs: &[Blob]) -> RawTrack {
+fn raw_track(blobs: &[Blob], cluster_start_ns: i64) -> RawTrack {
     RawTrack {
+        cluster_start_ns,
         start_ns: blobs.iter().map(|b| b.min_t_ns).min().unwrap_or(0),
         end_ns: blobs.iter().map(|b| b.max_t_ns).max().unwrap_or(0),
         raw_point_count: blobs.iter().map(|b| b.count).sum(),
         samples: blobs.iter().map(Blob::sample).collect(),
+        first_mod: blobs.first().map_or([0.0; 3], Blob::mean_mod),
+        last_mod: blobs.last().map_or([0.0; 3], Blob::mean_mod),
     }
 }
 
@@ -285,6 +296,44 @@ fn without_small_islands(
     kept
 }
 
+/// Share of a track's samples that must lie within `still_extent_m` of their median
+/// position for it to count as still: a sample is the mean of one slice's few clutter
+/// points, so a wrong-disparity point now and then throws one far off.
+const STILL_SHARE: f64 = 0.9;
+
+/// Whether `STILL_SHARE` of the samples of `track` lie within `still_extent_m` of the
+/// samples' median position and the track gathered fewer than `still_min_points_per_s`
+/// points per second: a spot of the scene that flickers or sways in place (segmentation
+/// false positives gather a few hundred points a second there), where an insect both
+/// travels (it comes and goes) and is dense (tens of thousands of points a second in
+/// flight).
+fn is_still_and_sparse(track: &RawTrack, params: &SegmentParams) -> bool {
+    let duration_s = (track.end_ns - track.start_ns) as f64 * 1e-9;
+    if duration_s <= 0.0
+        || track.raw_point_count as f64 >= params.still_min_points_per_s * duration_s
+    {
+        return false;
+    }
+    let median: Vec<f64> = (0..3)
+        .map(|axis| {
+            let mut v: Vec<f64> = track.samples.iter().map(|s| s.position_m[axis]).collect();
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied().unwrap_or(0.0)
+        })
+        .collect();
+    let extent2 = params.still_extent_m.powi(2);
+    let near = track
+        .samples
+        .iter()
+        .filter(|s| {
+            let p = s.position_m;
+            (p[0] - median[0]).powi(2) + (p[1] - median[1]).powi(2) + (p[2] - median[2]).powi(2)
+                <= extent2
+        })
+        .count();
+    near as f64 >= STILL_SHARE * track.samples.len() as f64
+}
+
 /// The tracks of one closed cluster, the small ones dropped (counted in `drops`).
 pub(crate) fn tracks_of_cluster(
     mut cubes: Vec<Cube>,
@@ -292,6 +341,7 @@ pub(crate) fn tracks_of_cluster(
     drops: &mut Drops,
 ) -> Vec<RawTrack> {
     cubes.sort_by_key(|c| c.key);
+    let cluster_start_ns = cubes.iter().map(|c| c.min_t_ns).min().unwrap_or(0);
     let mut slices: Vec<Vec<Blob>> = Vec::new();
     let mut start = 0;
     while start < cubes.len() {
@@ -332,12 +382,15 @@ pub(crate) fn tracks_of_cluster(
     let mut tracks = Vec::new();
     for blobs in groups {
         let blobs = without_small_islands(blobs, reach_ns, params.min_points, drops);
-        let track = raw_track(&blobs);
+        let track = raw_track(&blobs, cluster_start_ns);
         let long_enough = (track.end_ns - track.start_ns) as f64 >= min_duration_ns;
-        if track.raw_point_count >= params.min_points && long_enough && track.samples.len() >= 2 {
-            tracks.push(track);
-        } else {
+        if !(track.raw_point_count >= params.min_points && long_enough && track.samples.len() >= 2)
+        {
             drops.small_track_points += track.raw_point_count;
+        } else if is_still_and_sparse(&track, params) {
+            drops.still_track_points += track.raw_point_count;
+        } else {
+            tracks.push(track);
         }
     }
     tracks
