@@ -14,14 +14,15 @@ use beeline_runtime::RuntimeError;
 /// position, only how densely a still insect is written.
 pub const MAX_CURVE_INTERVAL_MS: f64 = 20.0;
 
-/// A trajectory that never leaves a 5 cm ball around its median position ... (m). An
-/// insect comes and goes (it travels tens of centimetres in view); a spot of the scene
-/// that the segmentation mistakes for an insect sways in place (strong wind: ±4 cm).
-pub const STILL_EXTENT_M: f64 = 0.05;
-/// ... and gathers fewer than 1000 points per second is clutter, dropped. Measured on
-/// `beeline sim` small seeds 1-5: such clutter tracks held 150-350 points/s, insect
-/// trajectories 10 000-53 000 points/s (averaged over their hovering and sitting too).
-pub const STILL_MIN_POINTS_PER_S: f64 = 1000.0;
+/// A trajectory that stays within 8 cm of its median position (90 % of its samples) ...
+/// (m). An insect comes and goes: between flowers it travels tens of centimetres in view;
+/// a plant part that the segmentation mistakes for an insect sways in place (strong
+/// wind: ±4 cm, measured 90 % extents of 1.4-7.3 cm on `beeline sim --wind strong`,
+/// against 33-60 cm for insect trajectories).
+pub const STILL_EXTENT_M: f64 = 0.08;
+/// ... whatever its point rate (f64::INFINITY: swaying plant parts under strong wind gather
+/// 1 000-78 000 points/s, as many as an insect in flight) is clutter, dropped.
+pub const STILL_MIN_POINTS_PER_S: f64 = f64::INFINITY;
 
 /// Parameters of the tracker node (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
