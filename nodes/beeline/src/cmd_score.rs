@@ -5,14 +5,23 @@ use anyhow::Context;
 use beeline_msgs::ros::EventPacket;
 use beeline_runtime::bag::BagReader;
 use beeline_sim::score::{
-    count_segmentation, score_depth, score_files, segmentation_score, EventKey, Part, ScoreReport,
-    DEPTH_COVERAGE_BIN_S,
+    attribute_depth_point, count_segmentation, score_depth, score_files, segmentation_score,
+    DepthSample, EventKey, Part, ScoreReport, Tracks, DEPTH_COVERAGE_BIN_S,
 };
-use beeline_sim::SourceClass;
+use beeline_sim::{Label, SourceClass};
 use clap::Args;
 use event_codec::{EventColumns, Evt3Decoder, Geometry, RawHeader, TriggerColumns};
-use std::collections::BTreeMap;
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::path::{Path, PathBuf};
+
+/// Per insect id, coverage bins (`DEPTH_COVERAGE_BIN_S`).
+type InsectBins = BTreeMap<u32, BTreeSet<i64>>;
+
+/// An insect is "slow" in a bin below this true speed, m/s: above the sway of a flower it
+/// sits on (1.2 cm at up to 1.2 Hz in the simulator, ≤ 0.09 m/s) and below the slowest
+/// cruise (0.5 m/s); only for the breakdown of uncovered time.
+const SLOW_SPEED_MPS: f64 = 0.2;
 
 /// Arguments of `beeline score`.
 #[derive(Debug, Args)]
@@ -29,38 +38,218 @@ pub struct ScoreArgs {
 
 /// Runs `beeline score`.
 pub fn run_score(args: &ScoreArgs) -> anyhow::Result<()> {
-    let report = score(&args.result_dir, &args.truth)?;
+    let (report, coverage) = score_with_coverage(&args.result_dir, &args.truth)?;
     print!("{}", report.table());
+    if let Some(c) = &coverage {
+        print!("{}", c.table());
+    }
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&report)?;
+        let mut value = serde_json::to_value(&report)?;
+        if let (Some(c), Some(object)) = (&coverage, value.as_object_mut()) {
+            object.insert("depth_coverage".into(), serde_json::to_value(c)?);
+        }
+        let text = serde_json::to_string_pretty(&value)?;
         std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
 }
 
+/// Where the flight time lies that depth points do (not) cover, in coverage bins
+/// (`DEPTH_COVERAGE_BIN_S`) of one insect each. The score's "flight time covered" counts
+/// the bins in which both cameras saw the insect (stereo needs both views); a bin the left
+/// camera alone saw (the insect outside the right image or hidden from it) cannot have a
+/// point from any stereo method.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DepthCoverage {
+    /// Bins with events of the insect in the left camera (the denominator before the
+    /// both-camera definition).
+    pub bins_seen_left: usize,
+    /// Bins with events of the insect in both cameras (the score's denominator).
+    pub bins_seen_both: usize,
+    /// Bins seen by the left camera only.
+    pub bins_left_only: usize,
+    /// Share of `bins_seen_left` with points (the figure before the both-camera
+    /// definition).
+    pub covered_of_seen_left: f64,
+    /// Bins seen by both without a point, where segmentation kept none of the insect's
+    /// events of that bin in one camera (0 when the run has no insect_events).
+    pub uncovered_segmented_out_one: usize,
+    /// Bins seen by both without a point, where segmentation kept none of the insect's
+    /// events of that bin in either camera.
+    pub uncovered_segmented_out_both: usize,
+    /// Bins seen by both, with kept insect events in both cameras, without a point.
+    pub uncovered_unmatched: usize,
+    /// Of the bins seen by both without a point, those in which the true insect moved
+    /// slower than `SLOW_SPEED_MPS` (landed or hovering).
+    pub uncovered_slow: usize,
+}
+
+impl DepthCoverage {
+    /// Lines in the style of `ScoreReport::table`.
+    pub fn table(&self) -> String {
+        let share = |n: usize| 100.0 * n as f64 / self.bins_seen_both.max(1) as f64;
+        [
+            (
+                "depth: covered of left-seen time",
+                format!(
+                    "{:.1} % ({} bins, {} seen by the left camera only)",
+                    self.covered_of_seen_left * 100.0,
+                    self.bins_seen_left,
+                    self.bins_left_only
+                ),
+            ),
+            (
+                "depth: uncovered, both saw it",
+                format!(
+                    "{:.1} % segmented out in one camera, {:.1} % in both, {:.1} % kept but \
+                     unmatched (of {} bins)",
+                    share(self.uncovered_segmented_out_one),
+                    share(self.uncovered_segmented_out_both),
+                    share(self.uncovered_unmatched),
+                    self.bins_seen_both
+                ),
+            ),
+            (
+                "depth: uncovered, insect slow",
+                format!(
+                    "{:.1} % (under {SLOW_SPEED_MPS} m/s: landed or hovering)",
+                    share(self.uncovered_slow)
+                ),
+            ),
+        ]
+        .iter()
+        .map(|(name, value)| format!("{name:<34} {value}\n"))
+        .collect()
+    }
+}
+
 /// All parts: the file-based ones from the library, segmentation and depth from the bag.
+#[allow(dead_code)] // the binary calls `score_with_coverage`; tests/score_metrics.rs this
 pub fn score(result_dir: &Path, truth_dir: &Path) -> anyhow::Result<ScoreReport> {
+    Ok(score_with_coverage(result_dir, truth_dir)?.0)
+}
+
+/// The bin of a time in µs from the measurement start.
+fn coverage_bin(t_us: i64) -> i64 {
+    (t_us as f64 * 1e-6 / DEPTH_COVERAGE_BIN_S).floor() as i64
+}
+
+/// Per insect, the bins of its truth events for which `keep` holds.
+fn insect_bins(truth: &[(EventKey, Label)], keep: impl Fn(&EventKey) -> bool) -> InsectBins {
+    let mut bins = InsectBins::new();
+    for (key, label) in truth {
+        if label.class == SourceClass::Insect && keep(key) {
+            bins.entry(label.source_id)
+                .or_default()
+                .insert(coverage_bin(key.0));
+        }
+    }
+    bins
+}
+
+/// The bins of `a` that are also in `b`, per insect.
+fn intersect(a: &InsectBins, b: &InsectBins) -> InsectBins {
+    a.iter()
+        .filter_map(|(id, bins)| {
+            let other = b.get(id)?;
+            Some((*id, bins.intersection(other).copied().collect()))
+        })
+        .collect()
+}
+
+fn as_lists(bins: &InsectBins) -> BTreeMap<u32, Vec<i64>> {
+    bins.iter()
+        .map(|(id, b)| (*id, b.iter().copied().collect()))
+        .collect()
+}
+
+fn count(bins: &InsectBins) -> usize {
+    bins.values().map(BTreeSet::len).sum()
+}
+
+/// The coverage breakdown: `seen` and `kept` per camera (left, right), `kept` `None`
+/// without segmentation output.
+fn depth_coverage(
+    points: &[DepthSample],
+    truth_event: &Tracks,
+    seen: &[InsectBins; 2],
+    kept: &[Option<InsectBins>; 2],
+) -> DepthCoverage {
+    let mut covered = InsectBins::new();
+    for p in points {
+        if let Some((id, _)) = attribute_depth_point(p, truth_event) {
+            covered
+                .entry(id)
+                .or_default()
+                .insert((p.t_s / DEPTH_COVERAGE_BIN_S).floor() as i64);
+        }
+    }
+    let both = intersect(&seen[0], &seen[1]);
+    let (mut out_one, mut out_both, mut unmatched, mut slow) = (0, 0, 0, 0);
+    for (id, bins) in &both {
+        for bin in bins {
+            if covered.get(id).is_some_and(|c| c.contains(bin)) {
+                continue;
+            }
+            let kept_by = |k: &Option<InsectBins>| {
+                k.as_ref()
+                    .is_none_or(|k| k.get(id).is_some_and(|b| b.contains(bin)))
+            };
+            if bin_speed_mps(truth_event, *id, *bin).is_some_and(|v| v < SLOW_SPEED_MPS) {
+                slow += 1;
+            }
+            match kept.iter().filter(|k| kept_by(k)).count() {
+                2 => unmatched += 1,
+                1 => out_one += 1,
+                _ => out_both += 1,
+            }
+        }
+    }
+    let covered_left = count(&intersect(&seen[0], &covered));
+    DepthCoverage {
+        bins_seen_left: count(&seen[0]),
+        bins_seen_both: count(&both),
+        bins_left_only: count(&seen[0]) - count(&both),
+        covered_of_seen_left: covered_left as f64 / count(&seen[0]).max(1) as f64,
+        uncovered_segmented_out_one: out_one,
+        uncovered_segmented_out_both: out_both,
+        uncovered_slow: slow,
+        uncovered_unmatched: unmatched,
+    }
+}
+
+/// The true mean speed of insect `id` over coverage bin `bin`, m/s.
+fn bin_speed_mps(truth_event: &Tracks, id: u32, bin: i64) -> Option<f64> {
+    let track = truth_event.get(&id)?;
+    let (t0, t1) = (
+        bin as f64 * DEPTH_COVERAGE_BIN_S,
+        (bin + 1) as f64 * DEPTH_COVERAGE_BIN_S,
+    );
+    let (a, b) = (track.at(t0)?, track.at(t1)?);
+    let d = [0, 1, 2].map(|k| b[k] - a[k]);
+    Some((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() / DEPTH_COVERAGE_BIN_S)
+}
+
+/// `score`, with the depth coverage breakdown when the run has depth points.
+pub fn score_with_coverage(
+    result_dir: &Path,
+    truth_dir: &Path,
+) -> anyhow::Result<(ScoreReport, Option<DepthCoverage>)> {
     let mut report = score_files(result_dir, truth_dir)?;
     let bag = result_dir.join("bag");
     if !bag.exists() {
-        return Ok(report);
+        return Ok((report, None));
     }
     let offset_ns = measurement_offset_ns(result_dir)?;
     let session = truth_dir.join("..");
     let bag_events = read_bag(&bag)?;
     let (mut tp, mut fp, mut fn_) = (0, 0, 0);
-    let mut visible: BTreeMap<u32, Vec<i64>> = BTreeMap::new();
+    let mut seen: [InsectBins; 2] = Default::default();
+    let mut kept_bins: [Option<InsectBins>; 2] = [None, None];
     let mut any_topic = false;
-    for camera in ["left", "right"] {
+    for (c, camera) in ["left", "right"].into_iter().enumerate() {
         let truth = truth_events(&session, truth_dir, camera)?;
-        if camera == "left" {
-            for ((t_us, _, _), label) in &truth {
-                if label.class == SourceClass::Insect {
-                    let bin = (*t_us as f64 * 1e-6 / DEPTH_COVERAGE_BIN_S).floor() as i64;
-                    visible.entry(label.source_id).or_default().push(bin);
-                }
-            }
-        }
+        seen[c] = insect_bins(&truth, |_| true);
         if let Some(kept) = bag_events.insect_events.get(camera) {
             any_topic = true;
             // Packets carry measurement stamps (offset by `measurement_offset_ns`); the
@@ -74,18 +263,18 @@ pub fn score(result_dir: &Path, truth_dir: &Path) -> anyhow::Result<ScoreReport>
                 .is_some_and(|t| t >= offset_us);
             let shift_us = if on_stamp_clock { offset_us } else { 0 };
             let kept: Vec<EventKey> = kept.iter().map(|&(t, x, y)| (t - shift_us, x, y)).collect();
-            let (a, b, c) = count_segmentation(&truth, &kept);
+            let (a, b, c_) = count_segmentation(&truth, &kept);
             tp += a;
             fp += b;
-            fn_ += c;
+            fn_ += c_;
+            let kept: HashSet<EventKey> = kept.into_iter().collect();
+            kept_bins[c] = Some(insect_bins(&truth, |k| kept.contains(k)));
         }
     }
     if any_topic {
         report.segmentation = Part::Scored(segmentation_score(tp, fp, fn_));
     }
-    for bins in visible.values_mut() {
-        bins.dedup();
-    }
+    let mut coverage = None;
     if let Some(rig) = bag_events.rig {
         let truth_event = beeline_sim::score::parse_trajectories(
             &std::fs::read_to_string(truth_dir.join("trajectories_event.csv")).with_context(
@@ -97,14 +286,17 @@ pub fn score(result_dir: &Path, truth_dir: &Path) -> anyhow::Result<ScoreReport>
         let points: Vec<_> = bag_events
             .points
             .iter()
-            .map(|p| beeline_sim::score::DepthSample {
+            .map(|p| DepthSample {
                 t_s: p.t_s - offset_s,
                 xyz_m: p.xyz_m,
             })
             .collect();
-        report.depth = Part::Scored(score_depth(&points, &truth_event, &visible, rig.0, rig.1));
+        // Flight time stereo can cover: bins in which both cameras saw the insect.
+        let both = as_lists(&intersect(&seen[0], &seen[1]));
+        report.depth = Part::Scored(score_depth(&points, &truth_event, &both, rig.0, rig.1));
+        coverage = Some(depth_coverage(&points, &truth_event, &seen, &kept_bins));
     }
-    Ok(report)
+    Ok((report, coverage))
 }
 
 fn measurement_offset_ns(result_dir: &Path) -> anyhow::Result<Option<i64>> {
@@ -200,4 +392,76 @@ fn read_bag(bag: &Path) -> anyhow::Result<BagEvents> {
         kept.extend((0..events.len()).map(|i| (events.t_us[i], events.x[i], events.y[i])));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // tests may unwrap (house rules)
+    use super::*;
+    use beeline_sim::score::Track;
+
+    /// Exact: the shares below are ratios of small bin counts.
+    const EXACT_TOLERANCE: f64 = 1e-12;
+
+    fn bins(list: &[i64]) -> InsectBins {
+        BTreeMap::from([(0, list.iter().copied().collect())])
+    }
+
+    /// One insect sitting still at (0, 0, 1) m for the first 30 ms, then flying off along
+    /// x at 1 m/s; points at its true position in the given bins.
+    fn scene(point_bins: &[i64]) -> (Tracks, Vec<DepthSample>) {
+        let t_s: Vec<f64> = (0..=80).map(|i| f64::from(i) * 1e-3).collect();
+        let xyz_m = t_s
+            .iter()
+            .map(|&t| [(t - 0.03).max(0.0), 0.0, 1.0])
+            .collect();
+        let points = point_bins
+            .iter()
+            .map(|&b| {
+                let t = (b as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
+                DepthSample {
+                    t_s: t,
+                    xyz_m: [(t - 0.03).max(0.0), 0.0, 1.0],
+                }
+            })
+            .collect();
+        (BTreeMap::from([(0, Track { t_s, xyz_m })]), points)
+    }
+
+    #[test]
+    fn uncovered_bins_are_split_by_cause() {
+        let (truth, points) = scene(&[1, 5]);
+        // Left sees bins 0..=6, right 1..=6: bin 0 is left-only.
+        let seen = [bins(&[0, 1, 2, 3, 4, 5, 6]), bins(&[1, 2, 3, 4, 5, 6])];
+        // Segmentation: bin 2 kept in neither camera, bin 3 in the left only, bins 4
+        // and 6 kept in both but without points.
+        let kept = [Some(bins(&[0, 1, 3, 4, 5, 6])), Some(bins(&[1, 4, 5, 6]))];
+        let c = depth_coverage(&points, &truth, &seen, &kept);
+        assert_eq!(c.bins_seen_left, 7);
+        assert_eq!(c.bins_seen_both, 6);
+        assert_eq!(c.bins_left_only, 1);
+        assert!((c.covered_of_seen_left - 2.0 / 7.0).abs() < EXACT_TOLERANCE);
+        assert_eq!(c.uncovered_segmented_out_both, 1);
+        assert_eq!(c.uncovered_segmented_out_one, 1);
+        assert_eq!(c.uncovered_unmatched, 2);
+        // Bins 2 (20-30 ms) is still; bins 3, 4, 6 are at 1 m/s.
+        assert_eq!(c.uncovered_slow, 1);
+        // Without segmentation output every uncovered bin counts as unmatched.
+        let c = depth_coverage(&points, &truth, &seen, &[None, None]);
+        assert_eq!(c.uncovered_unmatched, 4);
+        assert_eq!(
+            c.uncovered_segmented_out_one + c.uncovered_segmented_out_both,
+            0
+        );
+    }
+
+    #[test]
+    fn a_point_far_from_the_insect_covers_nothing() {
+        let (truth, mut points) = scene(&[1]);
+        points[0].xyz_m[0] += 2.0 * beeline_sim::score::DEPTH_ATTRIBUTION_RADIUS_M;
+        let seen = [bins(&[1]), bins(&[1])];
+        let c = depth_coverage(&points, &truth, &seen, &[None, None]);
+        assert!(c.covered_of_seen_left.abs() < EXACT_TOLERANCE);
+        assert_eq!(c.uncovered_unmatched, 1);
+    }
 }

@@ -516,7 +516,8 @@ pub struct DepthScore {
     pub depth_error_m: Option<Stats>,
     /// |f·b/z − f·b/z_true|, disparity steps (px).
     pub disparity_error_steps: Option<Stats>,
-    /// Share of true flight time bins (`DEPTH_COVERAGE_BIN_S`) with at least one point.
+    /// Share of the `visible` flight time bins (`DEPTH_COVERAGE_BIN_S`) with at least one
+    /// point of that insect (`beeline score`: bins in which both cameras saw it).
     pub flight_time_covered: f64,
 }
 
@@ -529,9 +530,20 @@ pub struct DepthSample {
     pub xyz_m: [f64; 3],
 }
 
+/// The true insect a depth point belongs to, with its true position at the point's time:
+/// the nearest one within `DEPTH_ATTRIBUTION_RADIUS_M`, both in front of the camera.
+pub fn attribute_depth_point(p: &DepthSample, truth_event: &Tracks) -> Option<(u32, [f64; 3])> {
+    let (id, q, d) = truth_event
+        .iter()
+        .filter_map(|(&id, track)| track.at(p.t_s).map(|q| (id, q, dist(&q, &p.xyz_m))))
+        .min_by(|a, b| a.2.total_cmp(&b.2))?;
+    (d <= DEPTH_ATTRIBUTION_RADIUS_M && q[2] > 0.0 && p.xyz_m[2] > 0.0).then_some((id, q))
+}
+
 /// Scores depth points against the truth trajectories in the event frame. `visible`
-/// holds, per trajectory id, the time bins in which the insect produced events (the flight
-/// time that can have points); `focal_px·baseline_m` converts depth to disparity.
+/// holds, per trajectory id, the sorted, distinct time bins that should have points (for
+/// `beeline score`: the insect produced events in both cameras, so stereo can see it);
+/// `focal_px·baseline_m` converts depth to disparity.
 pub fn score_depth(
     points: &[DepthSample],
     truth_event: &Tracks,
@@ -545,14 +557,8 @@ pub fn score_depth(
     let mut covered: BTreeMap<u32, std::collections::BTreeSet<i64>> = BTreeMap::new();
     let mut unattributed = 0;
     for p in points {
-        let nearest = truth_event
-            .iter()
-            .filter_map(|(&id, track)| track.at(p.t_s).map(|q| (id, q, dist(&q, &p.xyz_m))))
-            .min_by(|a, b| a.2.total_cmp(&b.2));
-        match nearest {
-            Some((id, q, d))
-                if d <= DEPTH_ATTRIBUTION_RADIUS_M && q[2] > 0.0 && p.xyz_m[2] > 0.0 =>
-            {
+        match attribute_depth_point(p, truth_event) {
+            Some((id, q)) => {
                 depth.push((p.xyz_m[2] - q[2]).abs());
                 steps.push((fb / p.xyz_m[2] - fb / q[2]).abs());
                 covered
