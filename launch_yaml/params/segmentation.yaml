@@ -13,6 +13,7 @@
     track_radius_px: 12.0
     confirm_events: 20
     confirm_travel_px: 6.0
-    confirm_window_ms: 30.0
+    confirm_window_ms: 100.0
+    confirm_tests: 2
     blob_window_ms: 3.0
     max_blob_width_px: 7.0

@@ -49,7 +49,10 @@ pub fn from_node_config(
         .f64_in("confirm_travel_px", 6.0, 0.0..=1000.0)?;
     let confirm_window_ms = p
         .doc("A candidate track not confirmed within this time is dropped.")
-        .f64_in("confirm_window_ms", 30.0, 0.1..=10_000.0)?;
+        .f64_in("confirm_window_ms", 100.0, 0.1..=10_000.0)?;
+    let confirm_tests = p
+        .doc("Successive blob tests a candidate must pass to become an insect (the tests come at each doubling of its fast events).")
+        .u32_in("confirm_tests", 2, 1..=16)?;
     let blob_window_ms = p
         .doc("Pixels with an event this recent make up a candidate's blob for the width test.")
         .f64_in("blob_window_ms", 3.0, 0.1..=1000.0)?;
@@ -72,6 +75,7 @@ pub fn from_node_config(
             confirm_events,
             confirm_travel_px,
             confirm_window_us: ms(confirm_window_ms),
+            confirm_tests,
             blob_window_us: ms(blob_window_ms),
             max_blob_width_px,
         },

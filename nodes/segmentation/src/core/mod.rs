@@ -18,14 +18,15 @@
 //!    makes unnecessary for revisited events.
 //! 4. **Tracks**: an insect is a compact blob. A fast event that falls in no track's gate
 //!    (`track_radius_px` from its centre) starts a candidate; the fast events in its gate
-//!    move its centre. Once it has `confirm_events` fast events and its centre has moved
-//!    `confirm_travel_px`, the pixels with an event in the last `blob_window_us` within
-//!    twice the radius are measured across the way it moved: an insect is about its
-//!    diameter wide whatever way it flies, a plant edge moves along its normal and so
-//!    stretches across the motion (a stem, a petal's rim). Narrower than
-//!    `max_blob_width_px` (standard deviation): the track is an insect, else a plant
-//!    edge (its events stay plant until it expires after `confirm_window_us`). The test
-//!    is repeated at every doubling of its fast events. Every event in a confirmed
+//!    move its centre. At each power of two of its fast events from `confirm_events`
+//!    on, once its centre has moved `confirm_travel_px`, the pixels with a supported
+//!    event in the last `blob_window_us` within twice the radius are measured across
+//!    the way it moved (and along their main axis): an insect is about its diameter
+//!    wide whatever way it flies, a plant edge moves along its normal and so stretches
+//!    across the motion (a stem, a petal's rim). Narrower than `max_blob_width_px`
+//!    (standard deviation) `confirm_tests` times: the track is an insect; wider once: a
+//!    plant edge (its events stay plant until it expires `confirm_window_us` after it
+//!    started). The test keeps running at every doubling. Every event in a confirmed
 //!    track's gate is **insect** (slow ones too: a hovering or landed insect moves
 //!    slowly; unsupported ones too: an insect's edge pixel may lack neighbours) and
 //!    moves the centre (unsupported ones do not). A track ends `insect_memory_us` after
@@ -61,6 +62,7 @@ pub struct ClassifierSettings {
     pub confirm_events: u32,
     pub confirm_travel_px: f64,
     pub confirm_window_us: i64,
+    pub confirm_tests: u32,
     pub blob_window_us: i64,
     pub max_blob_width_px: f64,
 }
@@ -92,6 +94,8 @@ struct Track {
     last_fast_us: i64,
     fast_events: u32,
     confirmed: bool,
+    /// Blob tests passed.
+    passed: u32,
     /// Failed the blob test: plant until it expires (then a new candidate may be tested).
     rejected: bool,
     /// Serial number (diagnostics).
@@ -389,7 +393,8 @@ impl Classifier {
                         && f64::from(travel) >= s.confirm_travel_px
                     {
                         let compact = self.is_compact(t_us, &k);
-                        k.confirmed = compact;
+                        k.passed += u32::from(compact);
+                        k.confirmed = compact && k.passed >= s.confirm_tests;
                         k.rejected = !compact;
                         k.birth_x = k.x;
                         k.birth_y = k.y;
@@ -420,6 +425,7 @@ impl Classifier {
                         last_fast_us: t_us,
                         fast_events: 1,
                         confirmed: false,
+                        passed: 0,
                         rejected: false,
                         id: self.tracks_started,
                     });
