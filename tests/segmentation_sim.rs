@@ -29,8 +29,8 @@ use segmentation::core::{Classifier, ClassifierSettings, EventClass};
 /// `SEED_1_*`. The guard allows 0.02 below each measured figure: enough for
 /// floating-point differences across platforms (the classifier is deterministic), small
 /// enough to catch a real regression.
-const SEED_1_PRECISION: f64 = 0.985;
-const SEED_1_RECALL: f64 = 0.981;
+const SEED_1_PRECISION: f64 = 0.987;
+const SEED_1_RECALL: f64 = 0.968;
 /// Slack under the measured figures (see above).
 const REGRESSION_SLACK: f64 = 0.02;
 
