@@ -14,7 +14,7 @@ use beeline_runtime::RuntimeError;
 /// position, only how densely a still insect is written.
 pub const MAX_CURVE_INTERVAL_MS: f64 = 20.0;
 
-/// A trajectory that stays within 8 cm of its median position (90 % of its samples) ...
+/// A trajectory that stays within 8 cm of its median position (95 % of its samples) ...
 /// (m). An insect comes and goes: between flowers it travels tens of centimetres in view;
 /// a plant part that the segmentation mistakes for an insect sways in place (strong
 /// wind: ±4 cm, measured 90 % extents of 1.4-7.3 cm on `beeline sim --wind strong`,

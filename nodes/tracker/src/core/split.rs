@@ -298,8 +298,10 @@ fn without_small_islands(
 
 /// Share of a track's samples that must lie within `still_extent_m` of their median
 /// position for it to count as still: a sample is the mean of one slice's few clutter
-/// points, so a wrong-disparity point now and then throws one far off.
-const STILL_SHARE: f64 = 0.9;
+/// points, so a wrong-disparity point now and then throws one far off; but an insect that
+/// hovers long after a short approach must keep its trajectory (its flight is a few
+/// percent of its samples at least: silent sitting adds none).
+const STILL_SHARE: f64 = 0.95;
 
 /// Whether `STILL_SHARE` of the samples of `track` lie within `still_extent_m` of the
 /// samples' median position and the track gathered fewer than `still_min_points_per_s`
@@ -394,4 +396,48 @@ pub(crate) fn tracks_of_cluster(
         }
     }
     tracks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TrackerConfig;
+
+    fn track(position: impl Fn(f64) -> [f64; 3]) -> RawTrack {
+        // 2 s, one sample every 3 ms, 20 points each (an insect's density).
+        let samples: Vec<Sample> = (0..667)
+            .map(|i| {
+                let t_s = i as f64 * 0.003;
+                Sample {
+                    t_ns: (t_s * 1e9) as i64,
+                    position_m: position(t_s),
+                }
+            })
+            .collect();
+        RawTrack {
+            start_ns: 0,
+            end_ns: samples[samples.len() - 1].t_ns,
+            raw_point_count: 20 * samples.len() as u64,
+            samples,
+            cluster_start_ns: 0,
+            first_mod: [0.0; 3],
+            last_mod: [0.0; 3],
+        }
+    }
+
+    #[test]
+    fn a_swaying_spot_is_still_and_a_flight_is_not() {
+        let params = TrackerConfig::default().segment;
+        // A flower head swaying ±4 cm at 1 Hz (strong wind), however dense.
+        let sway = track(|t| [0.04 * (std::f64::consts::TAU * t).sin(), 0.0, 1.0]);
+        assert!(is_still_and_sparse(&sway, &params));
+        // An insect hovering for 1.6 s after a 0.4 s, 40 cm approach.
+        let visit = track(|t| [0.4 * (0.4 - t).max(0.0) / 0.4, 0.0, 1.0]);
+        assert!(
+            !is_still_and_sparse(&visit, &params),
+            "it came from 40 cm away"
+        );
+        let flight = track(|t| [0.3 * t, 0.0, 1.0]);
+        assert!(!is_still_and_sparse(&flight, &params));
+    }
 }
