@@ -153,6 +153,85 @@ fn ply_headers_match_their_bodies() {
     assert_eq!(body, vertices * 15 + edges * 8);
 }
 
+/// Reads both PLY files with the `plyfile` package and prints, per file, each element's
+/// count and property names, the first vertex and the largest edge index.
+const PLYFILE_SUMMARY: &str = r#"
+import json, sys
+from plyfile import PlyData
+out = {}
+for path in sys.argv[1:]:
+    ply = PlyData.read(path)
+    info = {"elements": {e.name: [e.count, [p.name for p in e.properties]] for e in ply.elements}}
+    v = ply["vertex"]
+    info["first"] = [float(v["x"][0]), float(v["y"][0]), float(v["z"][0]),
+                     int(v["red"][0]), int(v["green"][0]), int(v["blue"][0])]
+    if "edge" in ply:
+        e = ply["edge"]
+        info["max_edge_index"] = int(max(e["vertex1"].max(), e["vertex2"].max()))
+    out[path] = info
+print(json.dumps(out))
+"#;
+
+#[test]
+fn a_ply_reader_reads_both_point_files() {
+    let Some(python) = common::python("a_ply_reader_reads_both_point_files", "plyfile") else {
+        return;
+    };
+    let runs = runs();
+    let scene = runs.first.join("scene.ply");
+    let points = runs.first.join("scene_points.ply");
+    let output = std::process::Command::new(python)
+        .args(["-c", PLYFILE_SUMMARY])
+        .arg(&scene)
+        .arg(&points)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "plyfile cannot read the PLY files:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let scene = &summary[scene.to_str().unwrap()];
+    let points = &summary[points.to_str().unwrap()];
+    let props = |info: &serde_json::Value, element: &str| -> Vec<String> {
+        info["elements"][element][1]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p.as_str().unwrap().to_string())
+            .collect()
+    };
+    let count = |info: &serde_json::Value, element: &str| info["elements"][element][0].as_u64();
+    for info in [scene, points] {
+        assert_eq!(
+            props(info, "vertex"),
+            ["x", "y", "z", "red", "green", "blue"]
+        );
+        let first = info["first"].as_array().unwrap();
+        assert!(first[..3].iter().all(|c| c.as_f64().unwrap().is_finite()));
+    }
+    assert_eq!(
+        count(points, "edge"),
+        None,
+        "scene_points.ply has points only"
+    );
+    assert_eq!(props(scene, "edge"), ["vertex1", "vertex2"]);
+    let vertices = count(scene, "vertex").unwrap();
+    let cloud = count(points, "vertex").unwrap();
+    assert!(
+        vertices > cloud,
+        "scene.ply holds the cloud and the trajectory vertices"
+    );
+    assert!(
+        count(scene, "edge").unwrap() > 0,
+        "the trajectories are edges"
+    );
+    assert!(scene["max_edge_index"].as_u64().unwrap() < vertices);
+    // The trajectory polylines start after the cloud.
+    assert!(scene["max_edge_index"].as_u64().unwrap() >= cloud);
+}
+
 #[test]
 fn tables_and_json_have_the_contract_columns_and_keys() {
     let runs = runs();
