@@ -392,6 +392,10 @@ impl Node for StereoDepthNode {
     }
 
     fn on_input(&mut self, input: Input<'_>, out: &mut Outbox) -> Result<(), NodeError> {
+        // Outputs are never stamped before an input already taken (the runtime's stamp
+        // contract), also the last spans flushed by `finish` after a later packet of the
+        // other camera that completed no span.
+        self.last_stamp_ns = self.last_stamp_ns.max(input.stamp_ns);
         match input.port {
             0 | 1 => self.on_events(input.port, &input, out),
             2 | 3 => self.on_camera_info(input.port - 2, &input),
