@@ -1,11 +1,19 @@
-"""Density-filter benchmark, the dv-processing side (see ../README.md, Figures).
+"""Density-filter benchmark, the dv-processing side (BENCHMARKS.md, "Marker detector").
 
 Writes two event sets (seeded, identical on every run) into DIR as raw little-endian
 columns (t.i64, x.u16, y.u16, p.u8) for `cargo bench -p marker_detector --bench
-density_filter -- DIR`, then times dv-processing's BackgroundActivityNoiseFilter on the
+density_filter -- DIR`, and times dv-processing's BackgroundActivityNoiseFilter on the
 same events (the filter alone: EventStores are built before the clock starts).
 
-usage: python dv_compare.py DIR [--generate-only | --dv-only]
+usage: python dv_compare.py DIR [--generate-only | --dv-only | --serve]
+
+--serve is how the Rust bench interleaves both sides in one run: the EventStores are
+built once, "ready" is printed, then every stdin line naming a set runs the filter once
+on it and prints
+    ok NAME EVENTS KEPT WALL_S THREAD_CPU_S PROCESS_CPU_S
+(WALL_S: perf_counter; THREAD_CPU_S: time.thread_time, the core time of the thread that
+runs the filter; PROCESS_CPU_S: time.process_time, all threads), or "skip REASON" at
+start-up when dv-processing is missing.
 """
 import sys
 import time
@@ -73,34 +81,62 @@ def read(directory, name):
     )
 
 
-def dv_time(cols, runs=3):
-    import datetime
-
+def dv_store(cols):
     import dv_processing as dv
 
     t, x, y, p = cols
     store = dv.EventStore()
     for i in range(len(t)):
         store.push_back(int(t[i]), int(x[i]), int(y[i]), bool(p[i]))
-    best = None
-    kept = 0
-    for _ in range(runs):
-        f = dv.noise.BackgroundActivityNoiseFilter(
-            (WIDTH, HEIGHT), backgroundActivityDuration=datetime.timedelta(microseconds=2000)
-        )
-        start = time.perf_counter()
-        f.accept(store)
-        out = f.generateEvents()
-        elapsed = time.perf_counter() - start
-        kept = out.size()
-        best = elapsed if best is None else min(best, elapsed)
-    return len(t) / best / 1e6, kept
+    return store
+
+
+def dv_run(store):
+    """One filter run on a built store: (kept, wall s, thread CPU s, process CPU s)."""
+    import datetime
+
+    import dv_processing as dv
+
+    f = dv.noise.BackgroundActivityNoiseFilter(
+        (WIDTH, HEIGHT), backgroundActivityDuration=datetime.timedelta(microseconds=2000)
+    )
+    start, thread, process = time.perf_counter(), time.thread_time(), time.process_time()
+    f.accept(store)
+    out = f.generateEvents()
+    wall = time.perf_counter() - start
+    thread, process = time.thread_time() - thread, time.process_time() - process
+    return out.size(), wall, thread, process
+
+
+def dv_time(cols, runs=3):
+    store = dv_store(cols)
+    best = min(dv_run(store)[1] for _ in range(runs))
+    return len(cols[0]) / best / 1e6, dv_run(store)[0]
+
+
+def serve(directory, names):
+    try:
+        stores = {name: dv_store(read(directory, name)) for name in names}
+    except Exception as error:  # a missing package is reported to the bench, not fatal
+        print("skip " + f"{type(error).__name__}: {error}".replace("\n", " "), flush=True)
+        return
+    print("ready", flush=True)
+    for line in sys.stdin:
+        name = line.strip()
+        if name not in stores:
+            print(f"error unknown set {name!r} (known: {sorted(stores)})", flush=True)
+            continue
+        kept, wall, thread, process = dv_run(stores[name])
+        print(f"ok {name} {stores[name].size()} {kept} {wall:.6f} {thread:.6f} {process:.6f}", flush=True)
 
 
 def main():
     directory = Path(sys.argv[1])
     mode = sys.argv[2] if len(sys.argv) > 2 else ""
     sets = {"uniform_noise": uniform_noise, "meadow": meadow}
+    if mode == "--serve":
+        serve(directory, list(sets))
+        return
     if mode != "--dv-only":
         for seed, (name, make) in enumerate(sets.items()):
             write(directory, name, make(np.random.default_rng(1000 + seed)))

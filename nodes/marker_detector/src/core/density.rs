@@ -4,10 +4,13 @@
 //! order).
 //!
 //! Each pixel remembers its last `min_neighbours` event times (a neighbour can supply all
-//! the support alone). The newest time of every pixel lives in one compact array that a
-//! check reads first, so an event whose neighbours are all quiet (background noise)
-//! costs eight loads from three cache lines; older times are read only for neighbours
-//! that fired within the window.
+//! the support alone). The newest time of every pixel lives in one compact padded array
+//! that a check reads first, three neighbours per row from one slice, so an event whose
+//! neighbours are all quiet (background noise) costs three short reads and no bounds
+//! checks per neighbour. Older times are read only for neighbours that fired within the
+//! window, and written only when the pixel itself fired within the window: a time older
+//! than a window before `now` can never count again (input in time order), so a quiet
+//! pixel's event touches nothing but its newest slot.
 
 /// Times are stored relative to an origin, as `u32` microseconds; `0` means "never".
 type StoredTime = u32;
@@ -41,11 +44,11 @@ pub struct DensityFilter {
     older_depth: usize,
     /// Newest event time per padded pixel.
     newest: Vec<StoredTime>,
-    /// Older event times per padded pixel, newest first, `older_depth` each.
+    /// Older event times per padded pixel, newest first, `older_depth` each. Entries
+    /// older than a window before the pixel's newest time are stale and never count.
     older: Vec<StoredTime>,
     /// Event time (µs) that stored time 0 stands for; set by the first event.
     origin_us: Option<i64>,
-    offsets: [isize; 8],
 }
 
 impl DensityFilter {
@@ -57,8 +60,6 @@ impl DensityFilter {
         let cells = stride * (height + 2);
         let min_neighbours = min_neighbours.max(1);
         let older_depth = (min_neighbours - 1) as usize;
-        let s = stride as isize;
-        let offsets = NEIGHBOURS.map(|(dx, dy)| dy * s + dx);
         DensityFilter {
             width,
             height,
@@ -69,7 +70,6 @@ impl DensityFilter {
             newest: vec![0; cells],
             older: vec![0; cells * older_depth],
             origin_us: None,
-            offsets,
         }
     }
 
@@ -116,30 +116,41 @@ impl DensityFilter {
             return false;
         }
         let now = self.stored(t_us);
-        let cell = (y + 1) * self.stride + (x + 1);
-        let supported = self.support_reaches(cell, now);
-        self.record(cell, now);
+        // Padded index of the pixel's upper-left neighbour; the pixel is at `+ stride + 1`.
+        let corner = y * self.stride + x;
+        let supported = self.support_reaches(corner, now);
+        self.record(corner + self.stride + 1, now);
         supported
     }
 
-    /// Whether the neighbours of `cell` hold at least `min_neighbours` times within
-    /// the window before `now`.
+    /// Whether the eight neighbours around `corner + stride + 1` hold at least
+    /// `min_neighbours` times within the window before `now`.
     #[inline]
-    fn support_reaches(&self, cell: usize, now: StoredTime) -> bool {
+    fn support_reaches(&self, corner: usize, now: StoredTime) -> bool {
         let window = self.window_us;
-        // First pass: the newest time of each neighbour (one compact array).
-        let mut recent = [0usize; 8];
-        let mut n_recent = 0usize;
-        for offset in self.offsets {
-            let j = cell.wrapping_add_signed(offset);
-            let t = self.newest.get(j).copied().unwrap_or(0);
-            // A time after `now` (events slightly out of order) wraps to a large value
-            // and does not count.
-            if now.wrapping_sub(t) <= window {
-                recent[n_recent] = j;
-                n_recent += 1;
-            }
-        }
+        let stride = self.stride;
+        // A time after `now` (events slightly out of order) wraps to a large value and
+        // does not count.
+        let recent = |t: StoredTime| now.wrapping_sub(t) <= window;
+        // First pass: the newest time of each neighbour, one 3-wide slice per row.
+        let row = |start: usize| self.newest.get(start..start + 3);
+        let (Some(top), Some(mid), Some(bottom)) =
+            (row(corner), row(corner + stride), row(corner + 2 * stride))
+        else {
+            return false;
+        };
+        // In NEIGHBOURS order.
+        let flags = [
+            recent(top[0]),
+            recent(top[1]),
+            recent(top[2]),
+            recent(mid[0]),
+            recent(mid[2]),
+            recent(bottom[0]),
+            recent(bottom[1]),
+            recent(bottom[2]),
+        ];
+        let n_recent = flags.iter().filter(|&&f| f).count();
         let need = self.min_neighbours as usize;
         if n_recent >= need {
             return true;
@@ -148,14 +159,16 @@ impl DensityFilter {
             return false;
         }
         // Second pass: older times of the neighbours that fired recently.
+        let centre = corner + stride + 1;
         let mut count = n_recent;
-        for &j in &recent[..n_recent] {
+        for (offset, _) in NEIGHBOURS.iter().zip(flags).filter(|(_, f)| *f) {
+            let j = centre.wrapping_add_signed(offset.1 * stride as isize + offset.0);
             let start = j * self.older_depth;
             let Some(times) = self.older.get(start..start + self.older_depth) else {
                 continue;
             };
             for &t in times {
-                if now.wrapping_sub(t) > window {
+                if !recent(t) {
                     break;
                 }
                 count += 1;
@@ -173,7 +186,10 @@ impl DensityFilter {
             return;
         };
         let previous = std::mem::replace(slot, now);
-        if self.older_depth > 0 {
+        // A previous time more than a window before `now` can never count again, nor can
+        // the older ones behind it: they stay as stale entries, skipped by the check.
+        let stale = previous.saturating_add(self.window_us) < now;
+        if self.older_depth > 0 && !stale {
             let start = cell * self.older_depth;
             if let Some(times) = self.older.get_mut(start..start + self.older_depth) {
                 times.rotate_right(1);
@@ -254,6 +270,60 @@ mod tests {
         assert!(f.keep(1100, 5, 5), "six neighbours within 0.5 ms");
         // 1.2 ms later the support has expired.
         assert!(!f.keep(2300, 5, 5));
+    }
+
+    /// A small seeded generator (64-bit LCG, high bits), so the test needs no crate.
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn below(&mut self, n: u64) -> u64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (self.0 >> 33) % n
+        }
+    }
+
+    #[test]
+    fn same_decisions_as_the_reference_on_dense_and_sparse_input() {
+        // Bursts on a small sensor (many kept events, neighbours with long histories)
+        // alternating with quiet gaps longer than the window (stale histories).
+        // (window, events needed, largest step between events in µs, seed): steps chosen
+        // so that about as many events are kept as dropped.
+        for (window_us, min_neighbours, max_step_us, seed) in [
+            (500, 6, 16, 1),
+            (50, 3, 4, 2),
+            (200, 1, 60, 3),
+            (800, 12, 20, 4),
+        ] {
+            let mut rng = Lcg(seed);
+            let mut fast = DensityFilter::new(6, 5, window_us, min_neighbours);
+            let mut reference = ReferenceDensityFilter::new(6, 5, window_us, min_neighbours);
+            let (mut t, mut kept) = (1_000_i64, 0_usize);
+            let events = 40_000;
+            for i in 0..events {
+                t += if rng.below(200) == 0 {
+                    2_000
+                } else {
+                    rng.below(max_step_us + 1) as i64
+                };
+                // Mostly inside the sensor, a few on or past its edges.
+                let x = rng.below(7) as u16;
+                let y = rng.below(6) as u16;
+                let (a, b) = (fast.keep(t, x, y), reference.keep(t, x, y));
+                assert_eq!(
+                    a, b,
+                    "event {i} at ({x}, {y}, {t} µs), window {window_us}, need {min_neighbours}"
+                );
+                kept += usize::from(a);
+            }
+            // Both outcomes must occur often, or the comparison proves little.
+            assert!(
+                kept > events / 20 && kept < events * 19 / 20,
+                "kept {kept} of {events}"
+            );
+        }
     }
 
     #[test]
