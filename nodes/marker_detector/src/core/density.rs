@@ -4,13 +4,20 @@
 //! order).
 //!
 //! Each pixel remembers its last `min_neighbours` event times (a neighbour can supply all
-//! the support alone). The newest time of every pixel lives in one compact padded array
-//! that a check reads first, three neighbours per row from one slice, so an event whose
-//! neighbours are all quiet (background noise) costs three short reads and no bounds
-//! checks per neighbour. Older times are read only for neighbours that fired within the
-//! window, and written only when the pixel itself fired within the window: a time older
-//! than a window before `now` can never count again (input in time order), so a quiet
-//! pixel's event touches nothing but its newest slot.
+//! the support alone). Three arrays over a padded grid (a one-pixel border that is never
+//! written, so neighbours need no bounds checks; three neighbours per row read from one
+//! slice):
+//! - a one-byte **tick** per pixel, the newest time in units of `2^k ≥ window` µs modulo
+//!   256 (≈0.9 MB for 1280×720, about the size of a core's L2 cache). A neighbour whose
+//!   tick is neither the current one nor the one before cannot have fired within the
+//!   window, so an event whose eight neighbours all fail that test (background noise) is
+//!   dropped after reading three short rows of bytes; a tick that passes (a recent event,
+//!   or one 256 ticks older by chance) sends the event to the exact check;
+//! - the exact **newest** time per pixel (`u32` µs from an origin), read by the exact check;
+//! - the **older** times, read only for neighbours that fired within the window, and
+//!   written only when the pixel itself fired within the window: a time older than a
+//!   window before `now` can never count again (input in time order), so a quiet pixel's
+//!   event writes its tick and newest time and nothing else.
 
 /// Times are stored relative to an origin, as `u32` microseconds; `0` means "never".
 type StoredTime = u32;
@@ -42,6 +49,10 @@ pub struct DensityFilter {
     min_neighbours: u32,
     /// Older times kept per pixel besides the newest (`min_neighbours - 1`).
     older_depth: usize,
+    /// Newest event time per padded pixel, in ticks of `2^tick_shift` µs, modulo 256.
+    ticks: Vec<u8>,
+    /// `2^tick_shift ≥ window_us`, so an event within the window is at most one tick old.
+    tick_shift: u32,
     /// Newest event time per padded pixel.
     newest: Vec<StoredTime>,
     /// Older event times per padded pixel, newest first, `older_depth` each. Entries
@@ -60,13 +71,16 @@ impl DensityFilter {
         let cells = stride * (height + 2);
         let min_neighbours = min_neighbours.max(1);
         let older_depth = (min_neighbours - 1) as usize;
+        let window_us = window_us.max(1);
         DensityFilter {
             width,
             height,
             stride,
-            window_us: window_us.max(1),
+            window_us,
             min_neighbours,
             older_depth,
+            ticks: vec![0; cells],
+            tick_shift: u32::BITS - (window_us - 1).leading_zeros(),
             newest: vec![0; cells],
             older: vec![0; cells * older_depth],
             origin_us: None,
@@ -85,6 +99,7 @@ impl DensityFilter {
 
     /// Forgets every stored time.
     pub fn clear(&mut self) {
+        self.ticks.fill(0);
         self.newest.fill(0);
         self.older.fill(0);
         self.origin_us = None;
@@ -118,9 +133,38 @@ impl DensityFilter {
         let now = self.stored(t_us);
         // Padded index of the pixel's upper-left neighbour; the pixel is at `+ stride + 1`.
         let corner = y * self.stride + x;
-        let supported = self.support_reaches(corner, now);
-        self.record(corner + self.stride + 1, now);
+        let tick = self.tick(now);
+        let supported = self.may_have_support(corner, tick) && self.support_reaches(corner, now);
+        self.record(corner + self.stride + 1, now, tick);
         supported
+    }
+
+    /// Tick of a stored time (modulo 256: the truncation is intended).
+    #[inline]
+    fn tick(&self, t: StoredTime) -> u8 {
+        t.checked_shr(self.tick_shift).unwrap_or(0) as u8
+    }
+
+    /// False when no neighbour of `corner + stride + 1` can have fired within the window:
+    /// an event `≤ 2^tick_shift` µs old is at most one tick behind `tick`.
+    #[inline]
+    fn may_have_support(&self, corner: usize, tick: u8) -> bool {
+        let stride = self.stride;
+        let row = |start: usize| self.ticks.get(start..start + 3);
+        let (Some(top), Some(mid), Some(bottom)) =
+            (row(corner), row(corner + stride), row(corner + 2 * stride))
+        else {
+            return false;
+        };
+        let near = |t: u8| tick.wrapping_sub(t) <= 1;
+        near(top[0])
+            | near(top[1])
+            | near(top[2])
+            | near(mid[0])
+            | near(mid[2])
+            | near(bottom[0])
+            | near(bottom[1])
+            | near(bottom[2])
     }
 
     /// Whether the eight neighbours around `corner + stride + 1` hold at least
@@ -181,15 +225,22 @@ impl DensityFilter {
     }
 
     #[inline]
-    fn record(&mut self, cell: usize, now: StoredTime) {
-        let Some(slot) = self.newest.get_mut(cell) else {
+    fn record(&mut self, cell: usize, now: StoredTime, tick: u8) {
+        let (Some(own_tick), Some(slot)) = (self.ticks.get_mut(cell), self.newest.get_mut(cell))
+        else {
             return;
         };
+        let quiet = tick.wrapping_sub(std::mem::replace(own_tick, tick)) > 1;
+        if quiet || self.older_depth == 0 {
+            // The previous time (if any) is more than a window old: no need to read it.
+            *slot = now;
+            return;
+        }
         let previous = std::mem::replace(slot, now);
         // A previous time more than a window before `now` can never count again, nor can
         // the older ones behind it: they stay as stale entries, skipped by the check.
         let stale = previous.saturating_add(self.window_us) < now;
-        if self.older_depth > 0 && !stale {
+        if !stale {
             let start = cell * self.older_depth;
             if let Some(times) = self.older.get_mut(start..start + self.older_depth) {
                 times.rotate_right(1);
@@ -324,6 +375,34 @@ mod tests {
                 "kept {kept} of {events}"
             );
         }
+    }
+
+    #[test]
+    fn ticks_that_wrap_around_do_not_pass_old_events_as_recent() {
+        // 0.5 ms window: ticks of 512 µs, so equal ticks recur every 256 × 512 µs.
+        const TICK_CYCLE_US: i64 = 256 * 512;
+        let mut rng = Lcg(7);
+        let mut fast = DensityFilter::new(4, 4, 500, 2);
+        let mut reference = ReferenceDensityFilter::new(4, 4, 500, 2);
+        let (mut t, mut kept) = (1_000_i64, 0_usize);
+        for i in 0..20_000 {
+            // Short steps (real support) and jumps of one tick cycle ± 1.2 ms (old events
+            // whose ticks look recent).
+            t += if rng.below(8) == 0 {
+                TICK_CYCLE_US - 1_200 + rng.below(2_400) as i64
+            } else {
+                rng.below(40) as i64
+            };
+            let (x, y) = (rng.below(4) as u16, rng.below(4) as u16);
+            let (a, b) = (fast.keep(t, x, y), reference.keep(t, x, y));
+            assert_eq!(a, b, "event {i} at ({x}, {y}, {t} µs)");
+            kept += usize::from(a);
+        }
+        assert!(kept > 1_000 && kept < 19_000, "kept {kept} of 20000");
+        // A lone pair exactly one cycle apart: same tick, far outside the window.
+        let mut f = DensityFilter::new(4, 4, 500, 1);
+        assert!(!f.keep(10_000, 1, 1));
+        assert!(!f.keep(10_000 + TICK_CYCLE_US, 2, 1));
     }
 
     #[test]
