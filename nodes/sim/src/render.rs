@@ -190,6 +190,7 @@ impl LabelTable {
 }
 
 /// One thing to draw in a step.
+#[derive(Debug, Clone, Copy)]
 enum Shape {
     Capsule {
         a: Point2<f64>,
@@ -201,32 +202,431 @@ enum Shape {
         axis_a: Vector2<f64>,
         axis_b: Vector2<f64>,
     },
-    Disc {
-        centre: Point2<f64>,
-        radius_px: f64,
-    },
     LedRing {
         marker: usize,
         ring: usize,
     },
 }
 
+impl Shape {
+    /// Bit-for-bit the same geometry (then it covers every pixel exactly as before).
+    fn same_as(&self, other: &Shape) -> bool {
+        let p = |a: &Point2<f64>, b: &Point2<f64>| {
+            a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()
+        };
+        let v = |a: &Vector2<f64>, b: &Vector2<f64>| {
+            a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits()
+        };
+        match (self, other) {
+            (
+                Shape::Capsule { a, b, radius_px },
+                Shape::Capsule {
+                    a: a2,
+                    b: b2,
+                    radius_px: r2,
+                },
+            ) => p(a, a2) && p(b, b2) && radius_px.to_bits() == r2.to_bits(),
+            (
+                Shape::Ellipse {
+                    centre,
+                    axis_a,
+                    axis_b,
+                },
+                Shape::Ellipse {
+                    centre: c2,
+                    axis_a: a2,
+                    axis_b: b2,
+                },
+            ) => p(centre, c2) && v(axis_a, a2) && v(axis_b, b2),
+            (
+                Shape::LedRing { marker, ring },
+                Shape::LedRing {
+                    marker: m2,
+                    ring: r2,
+                },
+            ) => marker == m2 && ring == r2,
+            _ => false,
+        }
+    }
+}
+
+/// One shape of one step: what it is, its brightness, label and identity.
+#[derive(Debug, Clone, Copy)]
 struct Draw {
     depth_m: f64,
     shape: Shape,
     intensity: f32,
     label: u16,
+    /// The same part of the scene has the same key in every step (plant segment or head,
+    /// insect, LED ring), so a step's draws can be matched with the previous step's.
+    key: u32,
 }
 
-/// What drawing touches of a pixel (16 bytes, four to a cache line): each step reads
-/// and writes this for every pixel a source covers, most of which do not change.
+impl Draw {
+    fn same_as(&self, other: &Draw) -> bool {
+        self.shape.same_as(&other.shape)
+            && self.intensity.to_bits() == other.intensity.to_bits()
+            && self.label == other.label
+    }
+}
+
+/// Slack (px) between the analytic coverage regions below and the coverage formulas'
+/// thresholds: far above the rounding of pixel coordinates (< 1e-9 px at 1280 px in
+/// f64) and small against a pixel, so the regions are certain and still tight.
+const REGION_SLACK_PX: f64 = 0.01;
+
+/// A shape prepared for drawing pixel by pixel: its coverage of any pixel, and per row
+/// the pixels it may cover (`outer`) and those it certainly covers fully (`inner`).
+#[derive(Debug, Clone, Copy)]
+enum Prepared {
+    /// Draws nothing (a degenerate ellipse).
+    Empty,
+    Capsule {
+        a: Point2<f64>,
+        ab: Vector2<f64>,
+        len2: f64,
+        r_eff: f64,
+        scale: f32,
+    },
+    Ellipse {
+        centre: Point2<f64>,
+        axis_a: Vector2<f64>,
+        axis_b: Vector2<f64>,
+        det: f64,
+        /// The ellipse grown so that it holds every pixel centre of non-zero coverage.
+        outer: EllipseExtent,
+        /// The ellipse shrunk so that every pixel centre in it has coverage 1.
+        inner: Option<EllipseExtent>,
+    },
+    Led {
+        marker: usize,
+        ring: usize,
+    },
+}
+
+/// What one shape does to one pixel.
+enum Paint {
+    /// Composited over what is below with this coverage (> 0).
+    Over(f32),
+    /// Light added.
+    Add(f32),
+}
+
+impl Prepared {
+    fn new(shape: &Shape) -> Self {
+        match *shape {
+            Shape::Capsule { a, b, radius_px } => {
+                let r_eff = radius_px.max(0.5);
+                let ab = b - a;
+                Prepared::Capsule {
+                    a,
+                    ab,
+                    len2: ab.norm_squared(),
+                    r_eff,
+                    scale: (radius_px / r_eff) as f32,
+                }
+            }
+            Shape::Ellipse {
+                centre,
+                axis_a,
+                axis_b,
+            } => {
+                let det = axis_a.x * axis_b.y - axis_a.y * axis_b.x;
+                if det.abs() < 1e-6 {
+                    return Prepared::Empty;
+                }
+                // Every direction's radius is at least the smallest singular value of
+                // [a b]; the coverage `(1 − ρ)·radius + ½` is then > 0 only for
+                // ρ < 1 + ½/σ_min and is 1 for ρ ≤ 1 − ½/σ_min.
+                let s_xx = axis_a.x * axis_a.x + axis_b.x * axis_b.x;
+                let s_yy = axis_a.y * axis_a.y + axis_b.y * axis_b.y;
+                // σ_max² is the larger eigenvalue of S = M·Mᵀ, σ_min = |det M| / σ_max
+                // (no cancellation for thin ellipses).
+                let trace = s_xx + s_yy;
+                let disc = (trace * trace - 4.0 * det * det).max(0.0);
+                let sigma_min = det.abs() / (0.5 * (trace + disc.sqrt())).sqrt();
+                let grow = 1.0 + (0.5 + REGION_SLACK_PX) / sigma_min;
+                let shrink = 1.0 - (0.5 + REGION_SLACK_PX) / sigma_min;
+                Prepared::Ellipse {
+                    centre,
+                    axis_a,
+                    axis_b,
+                    det,
+                    outer: EllipseExtent::new(axis_a * grow, axis_b * grow),
+                    inner: (shrink > 0.0)
+                        .then(|| EllipseExtent::new(axis_a * shrink, axis_b * shrink)),
+                }
+            }
+            Shape::LedRing { marker, ring } => Prepared::Led { marker, ring },
+        }
+    }
+
+    /// Whether the coverage is exactly 1 wherever `inner_row` says so.
+    fn has_inner(&self) -> bool {
+        match *self {
+            Prepared::Capsule { scale, .. } => scale == 1.0,
+            Prepared::Ellipse { inner, .. } => inner.is_some(),
+            Prepared::Empty | Prepared::Led { .. } => false,
+        }
+    }
+
+    /// Rows (inclusive) holding every pixel the shape may cover, unclipped.
+    fn outer_rows(&self) -> Option<(f64, f64)> {
+        match *self {
+            Prepared::Capsule { a, ab, r_eff, .. } => {
+                let reach = r_eff + 0.5 + REGION_SLACK_PX;
+                let b = a + ab;
+                Some((a.y.min(b.y) - reach, a.y.max(b.y) + reach))
+            }
+            Prepared::Ellipse { centre, outer, .. } => {
+                Some((centre.y - outer.half_height, centre.y + outer.half_height))
+            }
+            Prepared::Empty | Prepared::Led { .. } => None,
+        }
+    }
+
+    /// Columns of every pixel the shape may cover, unclipped.
+    fn outer_cols(&self) -> Option<(f64, f64)> {
+        match *self {
+            Prepared::Capsule { a, ab, r_eff, .. } => {
+                let reach = r_eff + 0.5 + REGION_SLACK_PX;
+                let b = a + ab;
+                Some((a.x.min(b.x) - reach, a.x.max(b.x) + reach))
+            }
+            Prepared::Ellipse { centre, outer, .. } => {
+                Some((centre.x - outer.half_width, centre.x + outer.half_width))
+            }
+            Prepared::Empty | Prepared::Led { .. } => None,
+        }
+    }
+
+    /// The x-interval of row `y` that holds every pixel centre of non-zero coverage.
+    fn outer_row(&self, y: f64) -> Option<(f64, f64)> {
+        match *self {
+            Prepared::Capsule { a, ab, r_eff, .. } => {
+                capsule_row(a, ab, r_eff + 0.5 + REGION_SLACK_PX, y)
+            }
+            Prepared::Ellipse { centre, outer, .. } => ellipse_row(centre, &outer, y),
+            Prepared::Empty | Prepared::Led { .. } => None,
+        }
+    }
+
+    /// The x-interval of row `y` whose pixel centres all have coverage exactly 1.
+    fn inner_row(&self, y: f64) -> Option<(f64, f64)> {
+        match *self {
+            Prepared::Capsule { a, ab, r_eff, .. } => {
+                let radius = r_eff - 0.5 - REGION_SLACK_PX;
+                (radius > 0.0)
+                    .then(|| capsule_row(a, ab, radius, y))
+                    .flatten()
+            }
+            Prepared::Ellipse {
+                centre,
+                inner: Some(inner),
+                ..
+            } => ellipse_row(centre, &inner, y),
+            _ => None,
+        }
+    }
+
+    /// What the shape does to pixel (x, y): the same arithmetic as drawing it row by
+    /// row, so the composite is the same to the bit. `None` where it does nothing.
+    #[inline]
+    fn paint(&self, x: usize, y: usize, grid_index: usize, leds: &LedTable) -> Option<Paint> {
+        match *self {
+            Prepared::Capsule {
+                a,
+                ab,
+                len2,
+                r_eff,
+                scale,
+            } => {
+                let q = Point2::new(x as f64 + PIXEL_CENTRE_PX, y as f64 + PIXEL_CENTRE_PX);
+                let t = if len2 > 0.0 {
+                    ((q - a).dot(&ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let d = (q - (a + ab * t)).norm();
+                let c = ((r_eff - d + 0.5).clamp(0.0, 1.0)) as f32 * scale;
+                (c > 0.0).then_some(Paint::Over(c))
+            }
+            Prepared::Ellipse {
+                centre,
+                axis_a,
+                axis_b,
+                det,
+                ..
+            } => {
+                let d =
+                    Point2::new(x as f64 + PIXEL_CENTRE_PX, y as f64 + PIXEL_CENTRE_PX) - centre;
+                let alpha = (d.x * axis_b.y - d.y * axis_b.x) / det;
+                let beta = (axis_a.x * d.y - axis_a.y * d.x) / det;
+                let rho = (alpha * alpha + beta * beta).sqrt();
+                let c = if rho < 1e-9 {
+                    1.0
+                } else {
+                    let radius_dir = d.norm() / rho;
+                    ((1.0 - rho) * radius_dir + 0.5).clamp(0.0, 1.0)
+                };
+                let c = c as f32;
+                (c > 0.0).then_some(Paint::Over(c))
+            }
+            Prepared::Led { marker, ring } => leds.weight(marker, ring, grid_index).map(Paint::Add),
+            Prepared::Empty => None,
+        }
+    }
+}
+
+/// The x-interval of row `y` within `radius` of the segment from `a` to `a + ab`: the
+/// union of the row's intervals in the two end discs and in the band along the segment
+/// (the capsule is convex, so the union is one interval).
+fn capsule_row(a: Point2<f64>, ab: Vector2<f64>, radius: f64, y: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for end in [a, a + ab] {
+        let dy = y - end.y;
+        let h2 = radius * radius - dy * dy;
+        if h2 >= 0.0 {
+            let h = h2.sqrt();
+            lo = lo.min(end.x - h);
+            hi = hi.max(end.x + h);
+        }
+    }
+    let len2 = ab.norm_squared();
+    if len2 > 0.0 {
+        // With u = x − a.x: 0 ≤ (q − a)·ab ≤ |ab|² and |ab × (q − a)| ≤ radius·|ab|.
+        let dy = y - a.y;
+        let len = len2.sqrt();
+        let along = linear_range(ab.x, dy * ab.y, 0.0, len2);
+        let across = linear_range(-ab.y, ab.x * dy, -radius * len, radius * len);
+        if let (Some((l1, h1)), Some((l2, h2))) = (along, across) {
+            let (l, h) = (l1.max(l2), h1.min(h2));
+            if l <= h {
+                lo = lo.min(a.x + l);
+                hi = hi.max(a.x + h);
+            }
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// `{u : lo ≤ slope·u + offset ≤ hi}`.
+fn linear_range(slope: f64, offset: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
+    if slope.abs() < 1e-12 {
+        return (lo <= offset && offset <= hi).then_some((f64::NEG_INFINITY, f64::INFINITY));
+    }
+    let (u1, u2) = ((lo - offset) / slope, (hi - offset) / slope);
+    Some((u1.min(u2), u1.max(u2)))
+}
+
+/// The chord of an ellipse centred at `centre` at row `y`.
+fn ellipse_row(centre: Point2<f64>, extent: &EllipseExtent, y: f64) -> Option<(f64, f64)> {
+    let dy = y - centre.y;
+    if dy.abs() > extent.half_height {
+        return None;
+    }
+    let (lo, hi) = extent.chord(dy);
+    Some((centre.x + lo, centre.x + hi))
+}
+
+/// The pixels `p` with `lo ≤ p ≤ hi` and `0 ≤ p < size`. (Truncation instead of
+/// `ceil`/`floor`, which are library calls on the baseline x86-64 target.)
+#[inline]
+fn pixel_range(lo: f64, hi: f64, size: usize) -> Option<(usize, usize)> {
+    let lo = lo.max(0.0);
+    let hi = hi.min(size as f64 - 1.0);
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return None;
+    }
+    // Both are ≥ 0 here, so truncation is the floor.
+    let first = lo as usize + usize::from(((lo as usize) as f64) < lo);
+    let last = hi as usize;
+    (first <= last).then_some((first, last))
+}
+
+/// LED footprints by marker and ring: in drawing (row-major) order for marking, and
+/// sorted by sensor index for looking a pixel up.
+struct LedTable {
+    drawn: Vec<Vec<Vec<(u32, f32)>>>,
+    sorted: Vec<Vec<Vec<(u32, f32)>>>,
+    /// Per marker and ring, the pixel box (x0, x1, y0, y1) of its footprint.
+    boxes: Vec<Vec<Option<PixelBox>>>,
+}
+
+/// Pixels x0..=x1, y0..=y1.
+type PixelBox = (usize, usize, usize, usize);
+
+impl LedTable {
+    fn new(drawn: Vec<Vec<Vec<(u32, f32)>>>, grid: &Grid) -> Self {
+        let boxes = drawn
+            .iter()
+            .map(|rings| {
+                rings
+                    .iter()
+                    .map(|ring| {
+                        ring.iter().fold(None, |bbox: Option<PixelBox>, &(px, _)| {
+                            let (x, y) = grid.coords(px as usize);
+                            Some(match bbox {
+                                None => (x, x, y, y),
+                                Some((x0, x1, y0, y1)) => {
+                                    (x0.min(x), x1.max(x), y0.min(y), y1.max(y))
+                                }
+                            })
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let sorted = drawn
+            .iter()
+            .map(|rings| {
+                rings
+                    .iter()
+                    .map(|ring| {
+                        let mut ring = ring.clone();
+                        ring.sort_by_key(|&(px, _)| px);
+                        ring
+                    })
+                    .collect()
+            })
+            .collect();
+        Self {
+            drawn,
+            sorted,
+            boxes,
+        }
+    }
+
+    fn rings(&self, marker: usize) -> usize {
+        self.drawn.get(marker).map_or(0, Vec::len)
+    }
+
+    fn pixels(&self, marker: usize, ring: usize) -> &[(u32, f32)] {
+        self.drawn
+            .get(marker)
+            .and_then(|rings| rings.get(ring))
+            .map_or(&[], Vec::as_slice)
+    }
+
+    fn weight(&self, marker: usize, ring: usize, grid_index: usize) -> Option<f32> {
+        let ring = self.sorted.get(marker)?.get(ring)?;
+        let at = ring
+            .binary_search_by_key(&(grid_index as u32), |&(px, _)| px)
+            .ok()?;
+        Some(ring[at].1)
+    }
+}
+
+/// What a step keeps of a pixel between steps (16 bytes, four to a cache line).
 #[derive(Debug, Clone, Copy)]
 struct Surface {
-    /// Step in which `composite` was last reset (wraps; see `Sensor::next_step`).
-    stamp: u16,
+    /// Key of the first shape (in drawing order) that covered the pixel when it was
+    /// last recomposited, `NO_FIRST` if none.
+    first: u16,
     /// `LabelTable` index of the topmost source drawn here.
     label: u16,
-    /// Brightness composited in the current step.
+    /// Brightness composited in the last step that recomposited the pixel; the steps
+    /// since drew the same shapes over it with the same coverage.
     composite: f32,
     /// Brightness of the static background.
     background: f32,
@@ -255,9 +655,10 @@ const TILE_PX: usize = 16;
 const TILE_PIXELS: usize = TILE_PX * TILE_PX;
 
 /// Where pixel (x, y) is stored: the arrays hold 16×16 tiles row by row, each tile's
-/// pixels row by row. A step draws thin, mostly vertical stems over hundreds of rows;
-/// in row-major order every row is another 4 KiB page (a TLB miss per pixel row), in
-/// tiles a 16-row stretch of stem shares one page of `Surface` records.
+/// pixels column by column. A step recomposites the edges of thin, mostly vertical
+/// stems over hundreds of rows; in row-major order every row is another 4 KiB page (a
+/// TLB miss per pixel row), in tiles a 16-row stretch of stem shares one page, and
+/// in columns four vertically adjacent `Surface` records share a cache line.
 #[derive(Debug, Clone, Copy)]
 struct Grid {
     height: usize,
@@ -272,16 +673,20 @@ impl Grid {
         }
     }
 
+    fn tiles(&self) -> usize {
+        self.tiles_x * self.height.div_ceil(TILE_PX)
+    }
+
     /// Array length (the last tile column and row padded to full tiles).
     fn len(&self) -> usize {
-        self.tiles_x * self.height.div_ceil(TILE_PX) * TILE_PIXELS
+        self.tiles() * TILE_PIXELS
     }
 
     #[inline]
     fn index(&self, x: usize, y: usize) -> usize {
         ((y / TILE_PX) * self.tiles_x + x / TILE_PX) * TILE_PIXELS
-            + (y % TILE_PX) * TILE_PX
-            + x % TILE_PX
+            + (x % TILE_PX) * TILE_PX
+            + y % TILE_PX
     }
 
     /// Pixel (x, y) of an array index.
@@ -289,25 +694,31 @@ impl Grid {
     fn coords(&self, index: usize) -> (usize, usize) {
         let (tile, within) = (index / TILE_PIXELS, index % TILE_PIXELS);
         (
-            (tile % self.tiles_x) * TILE_PX + within % TILE_PX,
-            (tile / self.tiles_x) * TILE_PX + within / TILE_PX,
+            (tile % self.tiles_x) * TILE_PX + within / TILE_PX,
+            (tile / self.tiles_x) * TILE_PX + within % TILE_PX,
         )
     }
 }
+
+/// No shape key (`pos_now`, `pos_prev`).
+const NO_KEY: u32 = u32::MAX;
+/// No shape covers the pixel (`Surface::first`).
+const NO_FIRST: u16 = u16::MAX;
 
 /// Per-pixel state and scratch buffers of one camera.
 struct Sensor {
     width: usize,
     height: usize,
     grid: Grid,
-    /// Per-pixel drawing state (hot: every covered pixel, every step).
+    /// Per-pixel drawing state.
     surface: Vec<Surface>,
     /// Per-pixel contrast state (only pixels whose brightness changed or that wait
     /// for the refractory period).
     contrast: Vec<Contrast>,
-    touched_now: Vec<u32>,
-    touched_prev: Vec<u32>,
-    step: u16,
+    /// One bit per pixel (array index): recomposite it in this step. 115 KB for
+    /// 1280×720, so marking stays in cache, and reading the bits visits the marked
+    /// pixels in memory order.
+    dirty: Vec<u64>,
 }
 
 impl Sensor {
@@ -349,9 +760,9 @@ impl Sensor {
         let padding_background = bg.intensity_min as f32;
         let mut surface = vec![
             Surface {
-                stamp: 0,
+                first: NO_FIRST,
                 label: NO_LABEL,
-                composite: 0.0,
+                composite: padding_background,
                 background: padding_background,
                 shown: padding_background,
             };
@@ -375,6 +786,7 @@ impl Sensor {
         {
             let i = grid.index(linear % width, linear / width);
             surface[i].background = b;
+            surface[i].composite = b;
             surface[i].shown = b;
             let level = (b + offset).ln();
             contrast[i] = Contrast {
@@ -389,176 +801,111 @@ impl Sensor {
             width,
             height,
             grid,
+            dirty: vec![0; surface.len().div_ceil(64)],
             surface,
             contrast,
-            touched_now: Vec::new(),
-            touched_prev: Vec::new(),
-            step: 0,
         }
     }
 
-    /// Starts a step: the previous step's pixels become `touched_prev`. The stamp is 16
-    /// bits; when it wraps every stamp is cleared, so no pixel drawn 65535 steps ago can
-    /// pass for one drawn now.
-    fn next_step(&mut self) {
-        self.step = self.step.wrapping_add(1);
-        if self.step == 0 {
-            for s in &mut self.surface {
-                s.stamp = 0;
+    #[inline]
+    fn mark(&mut self, x: usize, y: usize) {
+        self.mark_index(self.grid.index(x, y));
+    }
+
+    #[inline]
+    fn mark_index(&mut self, px: usize) {
+        self.dirty[px / 64] |= 1 << (px % 64);
+    }
+
+    #[inline]
+    fn is_marked(&self, px: usize) -> bool {
+        self.dirty[px / 64] & (1 << (px % 64)) != 0
+    }
+
+    /// Integer pixel columns of an interval on a row, clipped to the sensor.
+    fn columns(&self, interval: Option<(f64, f64)>) -> Option<(usize, usize)> {
+        let (lo, hi) = interval?;
+        pixel_range(lo, hi, self.width)
+    }
+
+    /// Integer pixel rows of an interval, clipped to the sensor.
+    fn rows(&self, interval: Option<(f64, f64)>) -> Option<(usize, usize)> {
+        let (lo, hi) = interval?;
+        pixel_range(lo, hi, self.height)
+    }
+
+    /// Marks every pixel `shape` may cover.
+    fn mark_all(&mut self, shape: &Prepared, leds: &LedTable) {
+        if let Prepared::Led { marker, ring } = *shape {
+            for &(px, _) in leds.pixels(marker, ring) {
+                self.mark_index(px as usize);
             }
-            self.step = 1;
-        }
-        std::mem::swap(&mut self.touched_now, &mut self.touched_prev);
-        self.touched_now.clear();
-    }
-
-    #[inline]
-    fn touch(&mut self, px: usize) -> &mut Surface {
-        let step = self.step;
-        let s = &mut self.surface[px];
-        if s.stamp != step {
-            s.stamp = step;
-            s.composite = s.background;
-            self.touched_now.push(px as u32);
-        }
-        s
-    }
-
-    #[inline]
-    fn over(&mut self, px: usize, coverage: f32, intensity: f32, label: u16) {
-        if coverage <= 0.0 {
             return;
         }
-        let s = self.touch(px);
-        let c = coverage.min(1.0);
-        s.composite = s.composite * (1.0 - c) + c * intensity;
-        if c > 0.2 || s.label == NO_LABEL {
-            s.label = label;
-        }
-    }
-
-    #[inline]
-    fn add(&mut self, px: usize, amount: f32, label: u16) {
-        let s = self.touch(px);
-        s.composite += amount;
-        if amount > 0.1 * s.background || s.label == NO_LABEL {
-            s.label = label;
-        }
-    }
-
-    fn capsule(
-        &mut self,
-        a: Point2<f64>,
-        b: Point2<f64>,
-        radius_px: f64,
-        intensity: f32,
-        label: u16,
-    ) {
-        let r_eff = radius_px.max(0.5);
-        let scale = (radius_px / r_eff) as f32;
-        let reach = r_eff + 1.0;
-        let ab = b - a;
-        let len2 = ab.norm_squared();
-        let y_lo = (a.y.min(b.y) - reach).floor().max(0.0);
-        let y_hi = (a.y.max(b.y) + reach).ceil().min(self.height as f64 - 1.0);
-        if y_lo > y_hi {
+        let Some((y_lo, y_hi)) = self.rows(shape.outer_rows()) else {
             return;
+        };
+        for y in y_lo..=y_hi {
+            if let Some((x_lo, x_hi)) = self.columns(shape.outer_row(y as f64 + PIXEL_CENTRE_PX)) {
+                for x in x_lo..=x_hi {
+                    self.mark(x, y);
+                }
+            }
         }
-        for y in (y_lo as usize)..=(y_hi as usize) {
+    }
+
+    /// Marks the pixels whose coverage may differ between `old` and `new`, two positions
+    /// of one shape that both cover their inner regions fully: everything either may
+    /// cover, less what both cover fully.
+    fn mark_moved(&mut self, old: &Prepared, new: &Prepared) {
+        let rows = match (old.outer_rows(), new.outer_rows()) {
+            (Some((a0, a1)), Some((b0, b1))) => Some((a0.min(b0), a1.max(b1))),
+            (a, b) => a.or(b),
+        };
+        let Some((y_lo, y_hi)) = self.rows(rows) else {
+            return;
+        };
+        for y in y_lo..=y_hi {
             let yc = y as f64 + PIXEL_CENTRE_PX;
-            let (t0, t1) = if ab.y.abs() < 1e-9 {
-                (0.0, 1.0)
-            } else {
-                let u0 = (yc - reach - a.y) / ab.y;
-                let u1 = (yc + reach - a.y) / ab.y;
-                (u0.min(u1).clamp(0.0, 1.0), u0.max(u1).clamp(0.0, 1.0))
+            let hull = match (
+                self.columns(old.outer_row(yc)),
+                self.columns(new.outer_row(yc)),
+            ) {
+                (Some((a0, a1)), Some((b0, b1))) => (a0.min(b0), a1.max(b1)),
+                (Some(a), None) | (None, Some(a)) => a,
+                (None, None) => continue,
             };
-            let xa = a.x + ab.x * t0;
-            let xb = a.x + ab.x * t1;
-            let x_lo = (xa.min(xb) - reach).floor().max(0.0);
-            let x_hi = (xa.max(xb) + reach).ceil().min(self.width as f64 - 1.0);
-            if x_lo > x_hi {
-                continue;
-            }
-            for x in (x_lo as usize)..=(x_hi as usize) {
-                let q = Point2::new(x as f64 + PIXEL_CENTRE_PX, yc);
-                let t = if len2 > 0.0 {
-                    ((q - a).dot(&ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let d = (q - (a + ab * t)).norm();
-                let c = ((r_eff - d + 0.5).clamp(0.0, 1.0)) as f32 * scale;
-                self.over(self.grid.index(x, y), c, intensity, label);
+            let inner = match (
+                self.columns(old.inner_row(yc)),
+                self.columns(new.inner_row(yc)),
+            ) {
+                (Some((a0, a1)), Some((b0, b1))) if a0.max(b0) <= a1.min(b1) => {
+                    Some((a0.max(b0), a1.min(b1)))
+                }
+                _ => None,
+            };
+            for x in hull.0..=hull.1 {
+                if inner.is_some_and(|(i0, i1)| (i0..=i1).contains(&x)) {
+                    continue;
+                }
+                self.mark(x, y);
             }
         }
     }
 
-    fn ellipse(
-        &mut self,
-        centre: Point2<f64>,
-        axis_a: Vector2<f64>,
-        axis_b: Vector2<f64>,
-        intensity: f32,
-        label: u16,
-    ) {
-        let det = axis_a.x * axis_b.y - axis_a.y * axis_b.x;
-        if det.abs() < 1e-6 {
-            return;
-        }
-        // Pixels with coverage > 0 lie within half a pixel of the ellipse, so each row
-        // only needs the ellipse's x-extent over a band one pixel either side of it.
-        let extent = EllipseExtent::new(axis_a, axis_b);
-        let (y_lo, y_hi) = (
-            (centre.y - extent.half_height - ELLIPSE_MARGIN_PX)
-                .floor()
-                .max(0.0),
-            (centre.y + extent.half_height + ELLIPSE_MARGIN_PX)
-                .ceil()
-                .min(self.height as f64 - 1.0),
-        );
-        if y_lo > y_hi {
-            return;
-        }
-        for y in (y_lo as usize)..=(y_hi as usize) {
-            let dy = y as f64 + PIXEL_CENTRE_PX - centre.y;
-            let Some((dx_lo, dx_hi)) =
-                extent.x_range(dy - ELLIPSE_MARGIN_PX, dy + ELLIPSE_MARGIN_PX)
-            else {
-                continue;
-            };
-            let x_lo = (centre.x + dx_lo - ELLIPSE_MARGIN_PX).floor().max(0.0);
-            let x_hi = (centre.x + dx_hi + ELLIPSE_MARGIN_PX)
-                .ceil()
-                .min(self.width as f64 - 1.0);
-            if x_lo > x_hi {
-                continue;
-            }
-            for x in (x_lo as usize)..=(x_hi as usize) {
-                let d =
-                    Point2::new(x as f64 + PIXEL_CENTRE_PX, y as f64 + PIXEL_CENTRE_PX) - centre;
-                let alpha = (d.x * axis_b.y - d.y * axis_b.x) / det;
-                let beta = (axis_a.x * d.y - axis_a.y * d.x) / det;
-                let rho = (alpha * alpha + beta * beta).sqrt();
-                let c = if rho < 1e-9 {
-                    1.0
-                } else {
-                    let radius_dir = d.norm() / rho;
-                    ((1.0 - rho) * radius_dir + 0.5).clamp(0.0, 1.0)
-                };
-                self.over(self.grid.index(x, y), c as f32, intensity, label);
-            }
-        }
+    /// A sub-pixel blob: dim its contrast by its area instead of drawing it smaller.
+    fn background_blend(&self, centre: Point2<f64>, intensity: f32, dim: f32) -> f32 {
+        let x = (centre.x.max(0.0) as usize).min(self.width - 1);
+        let y = (centre.y.max(0.0) as usize).min(self.height - 1);
+        let bg = self.surface[self.grid.index(x, y)].background;
+        bg + (intensity - bg) * dim
     }
 }
-
-/// Margin around an ellipse's outline (px) that contains every pixel centre of
-/// non-zero anti-aliased coverage (those lie within half a pixel of the outline).
-const ELLIPSE_MARGIN_PX: f64 = 1.0;
 
 /// The extent of the ellipse `{α·a + β·b : α² + β² ≤ 1}` (centred at the origin), for
 /// scanning it row by row: with `S = M·Mᵀ` (`M = [a b]`) its points satisfy
 /// `s_yy·dx² − 2·s_xy·dx·dy + s_xx·dy² ≤ det S`.
+#[derive(Debug, Clone, Copy)]
 struct EllipseExtent {
     s_xy: f64,
     s_yy: f64,
@@ -589,30 +936,6 @@ impl EllipseExtent {
         let mid = self.s_xy * dy / self.s_yy;
         let half = (self.det * (self.s_yy - dy * dy)).max(0.0).sqrt() / self.s_yy;
         (mid - half, mid + half)
-    }
-
-    /// The x-extent of the ellipse between heights `dy_lo` and `dy_hi`, if it reaches
-    /// that band: the chords at the band's clipped edges, widened to the ellipse's
-    /// leftmost/rightmost point when that lies inside the band (the set is convex).
-    fn x_range(&self, dy_lo: f64, dy_hi: f64) -> Option<(f64, f64)> {
-        let lo = dy_lo.max(-self.half_height);
-        let hi = dy_hi.min(self.half_height);
-        if lo > hi {
-            return None;
-        }
-        let (a_lo, a_hi) = self.chord(lo);
-        let (b_lo, b_hi) = self.chord(hi);
-        let (mut x_lo, mut x_hi) = (a_lo.min(b_lo), a_hi.max(b_hi));
-        if self.half_width > 0.0 {
-            let dy_right = self.s_xy / self.half_width;
-            if (lo..=hi).contains(&dy_right) {
-                x_hi = self.half_width;
-            }
-            if (lo..=hi).contains(&-dy_right) {
-                x_lo = -self.half_width;
-            }
-        }
-        Some((x_lo, x_hi))
     }
 }
 
@@ -696,6 +1019,70 @@ fn led_footprints(
         .collect()
 }
 
+/// How a step decides which pixels to recomposite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Redraw {
+    /// Only pixels whose coverage can differ from the previous step's.
+    Changed,
+    /// Every pixel any shape of this or the previous step may cover (the reference the
+    /// tests hold `Changed` to).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Everything,
+}
+
+/// Per 16×16 tile, the draws (by index in drawing order) whose box reaches the tile.
+struct TileLists {
+    lists: Vec<Vec<u32>>,
+    used: Vec<u32>,
+}
+
+impl TileLists {
+    fn new(tiles: usize) -> Self {
+        Self {
+            lists: vec![Vec::new(); tiles],
+            used: Vec::new(),
+        }
+    }
+
+    fn clear(&mut self) {
+        for &t in &self.used {
+            self.lists[t as usize].clear();
+        }
+        self.used.clear();
+    }
+
+    /// Adds draw `index` to the tiles of pixel box x0..=x1, y0..=y1.
+    fn add(&mut self, grid: &Grid, index: u32, (x0, x1, y0, y1): PixelBox) {
+        for ty in (y0 / TILE_PX)..=(y1 / TILE_PX) {
+            for tx in (x0 / TILE_PX)..=(x1 / TILE_PX) {
+                let t = ty * grid.tiles_x + tx;
+                if self.lists[t].is_empty() {
+                    self.used.push(t as u32);
+                }
+                self.lists[t].push(index);
+            }
+        }
+    }
+}
+
+/// A threshold crossing found in a step, before its latency is drawn. Latencies are
+/// drawn in the order the pixels were first drawn in the step (`order`), so the events
+/// do not depend on the order pixels are recomposited in.
+struct Crossing {
+    order: u64,
+    fire_us: f64,
+    px: u32,
+    polarity: u8,
+    label: u16,
+}
+
+/// Where a pixel comes in a step's drawing order: pixels a shape covers now by (first
+/// covering draw, row, column), then pixels covered only in the previous step by the
+/// same of that step.
+fn draw_order(covered_now: bool, draw_index: u32, x: usize, y: usize) -> u64 {
+    (u64::from(!covered_now) << 63) | (u64::from(draw_index) << 32) | ((y as u64) << 16) | x as u64
+}
+
 /// Renders one camera of one recording into `sink`. `seed` is the session seed.
 pub fn render_recording(
     scene: &Scene,
@@ -704,6 +1091,26 @@ pub fn render_recording(
     camera: Camera,
     seed: u64,
     sink: &mut dyn EventSink,
+) -> Result<RenderStats> {
+    render_with(
+        scene,
+        params,
+        recording,
+        camera,
+        seed,
+        sink,
+        Redraw::Changed,
+    )
+}
+
+fn render_with(
+    scene: &Scene,
+    params: &SceneParams,
+    recording: Recording,
+    camera: Camera,
+    seed: u64,
+    sink: &mut dyn EventSink,
+    redraw: Redraw,
 ) -> Result<RenderStats> {
     let stream = format!("{}/{}", recording.folder(), camera.name());
     let mut pixel_rng = SimRng::for_stream(seed, &format!("pixels/{}", camera.name()));
@@ -718,11 +1125,30 @@ pub fn render_recording(
     let dt_us = f64::from(ev.time_step_us);
     let duration_us = (recording.duration_s(params) * 1e6).round() as i64;
     let n_steps = (duration_us as f64 / dt_us).ceil() as u64;
-    let leds = if recording == Recording::Calibration {
-        led_footprints(scene, params, camera, sensor.grid)
-    } else {
-        Vec::new()
-    };
+    let leds = LedTable::new(
+        if recording == Recording::Calibration {
+            led_footprints(scene, params, camera, sensor.grid)
+        } else {
+            Vec::new()
+        },
+        &sensor.grid,
+    );
+    // Shape keys: 5 per plant (4 stem segments, the head), one per insect, one per ring.
+    const STEM_SEGMENTS: usize = 4;
+    let insect_key = (STEM_SEGMENTS + 1) * scene.plants.len();
+    let mut ring_key = Vec::with_capacity(leds.drawn.len());
+    let mut n_keys = insect_key + scene.insects.len();
+    for m in 0..leds.drawn.len() {
+        ring_key.push(n_keys);
+        n_keys += leds.rings(m);
+    }
+    if n_keys >= usize::from(NO_FIRST) {
+        return Err(crate::error::SimError::Parameter {
+            field: "plants.*_count + insects.count",
+            value: n_keys.to_string(),
+            expected: "fewer than 65535 shapes (5 per plant, 1 per insect and LED ring)",
+        });
+    }
     let n_pixels = (sensor.width * sensor.height) as u64;
     let offset = ev.log_offset as f32;
     let refractory = ev.refractory_us;
@@ -739,6 +1165,20 @@ pub fn render_recording(
         rig.project(camera, &p_event).map(|px| (px, depth))
     };
     let mut draws: Vec<Draw> = Vec::new();
+    let mut prepared: Vec<Prepared> = Vec::new();
+    let mut prev_draws: Vec<Draw> = Vec::new();
+    let mut prev_prepared: Vec<Prepared> = Vec::new();
+    // Index of each key in this and the previous step's drawing order.
+    let mut pos_now = vec![NO_KEY; n_keys];
+    let mut pos_prev = vec![NO_KEY; n_keys];
+    let mut restricted_now: Vec<u32> = Vec::new();
+    let mut restricted_prev: Vec<u32> = Vec::new();
+    let mut reordered = vec![false; n_keys];
+    let mut boxes: Vec<(i32, i32, i32, i32)> = Vec::new();
+    let mut tiles = TileLists::new(sensor.grid.tiles());
+    let mut pending: Vec<u32> = Vec::new();
+    let mut pending_next: Vec<u32> = Vec::new();
+    let mut crossings: Vec<Crossing> = Vec::new();
     let mut block_t: Vec<i64> = Vec::new();
     let mut block_x: Vec<u16> = Vec::new();
     let mut block_y: Vec<u16> = Vec::new();
@@ -761,14 +1201,12 @@ pub fn render_recording(
             let t0 = step as f64 * dt_us;
             let t1 = t0 + dt_us;
             let t_s = t1 * 1e-6;
-            sensor.next_step();
             draws.clear();
             for (k, plant) in scene.plants.iter().enumerate() {
                 let label = label_table.plant(k);
-                const STEM_SEGMENTS: usize = 4;
                 let mut prev: Option<(Point2<f64>, f64)> = None;
-                for k in 0..=STEM_SEGMENTS {
-                    let s = k as f64 / STEM_SEGMENTS as f64;
+                for j in 0..=STEM_SEGMENTS {
+                    let s = j as f64 / STEM_SEGMENTS as f64;
                     let here = project(&plant.stem_point_m(s, t_s));
                     if let (Some((pa, da)), Some((pb, db))) = (prev, here) {
                         let depth = 0.5 * (da + db);
@@ -781,6 +1219,7 @@ pub fn render_recording(
                             },
                             intensity: params.plants.stem_intensity as f32,
                             label,
+                            key: ((STEM_SEGMENTS + 1) * k + j - 1) as u32,
                         });
                     }
                     prev = here;
@@ -803,6 +1242,7 @@ pub fn render_recording(
                             },
                             intensity: plant.petal_intensity as f32,
                             label,
+                            key: ((STEM_SEGMENTS + 1) * k + STEM_SEGMENTS) as u32,
                         });
                     }
                 }
@@ -813,14 +1253,25 @@ pub fn render_recording(
                         continue;
                     };
                     if let Some((pc, depth)) = project(&p) {
+                        // A disc; a sub-pixel one is drawn half a pixel wide, its
+                        // contrast dimmed by its area.
+                        let radius_px = 0.5 * f * insect.size_m / depth;
+                        let axis = radius_px.max(0.5);
+                        let dim = (radius_px / axis).powi(2) as f32;
                         draws.push(Draw {
                             depth_m: depth,
-                            shape: Shape::Disc {
+                            shape: Shape::Ellipse {
                                 centre: pc,
-                                radius_px: 0.5 * f * insect.size_m / depth,
+                                axis_a: Vector2::new(axis, 0.0),
+                                axis_b: Vector2::new(0.0, axis),
                             },
-                            intensity: params.insects.intensity as f32,
+                            intensity: sensor.background_blend(
+                                pc,
+                                params.insects.intensity as f32,
+                                dim,
+                            ),
                             label: label_table.insect(k),
+                            key: (insect_key + k) as u32,
                         });
                     }
                 }
@@ -828,13 +1279,14 @@ pub fn render_recording(
                 let t_ms = t1 * 1e-3;
                 for (m, timing) in scene.marker_timing.iter().enumerate() {
                     let depth = project(&world.markers[m].face_centre_m).map_or(1.0, |(_, d)| d);
-                    for ring in 0..leds.get(m).map_or(0, Vec::len) {
+                    for ring in 0..leds.rings(m) {
                         if timing.ring_on(ring, t_ms) {
                             draws.push(Draw {
                                 depth_m: depth,
                                 shape: Shape::LedRing { marker: m, ring },
                                 intensity: params.markers.led_intensity as f32,
                                 label: label_table.marker(m),
+                                key: (ring_key[m] + ring) as u32,
                             });
                         }
                     }
@@ -842,102 +1294,223 @@ pub fn render_recording(
             }
             // Far to near; ties keep their order (stable sort).
             draws.sort_by(|a, b| b.depth_m.total_cmp(&a.depth_m));
-            for draw in &draws {
-                match draw.shape {
-                    Shape::Capsule { a, b, radius_px } => {
-                        sensor.capsule(a, b, radius_px, draw.intensity, draw.label)
-                    }
-                    Shape::Ellipse {
-                        centre,
-                        axis_a,
-                        axis_b,
-                    } => sensor.ellipse(centre, axis_a, axis_b, draw.intensity, draw.label),
-                    Shape::Disc { centre, radius_px } => {
-                        let axis = radius_px.max(0.5);
-                        let dim = (radius_px / axis).powi(2) as f32;
-                        let target = sensor.background_blend(centre, draw.intensity, dim);
-                        sensor.ellipse(
-                            centre,
-                            Vector2::new(axis, 0.0),
-                            Vector2::new(0.0, axis),
-                            target,
-                            draw.label,
-                        );
-                    }
-                    Shape::LedRing { marker, ring } => {
-                        for &(px, weight) in &leds[marker][ring] {
-                            sensor.add(px as usize, weight * draw.intensity, draw.label);
+            prepared.clear();
+            prepared.extend(draws.iter().map(|d| Prepared::new(&d.shape)));
+            for (j, d) in draws.iter().enumerate() {
+                pos_now[d.key as usize] = j as u32;
+            }
+
+            // Mark the pixels whose composite may differ from the previous step's. A
+            // pixel's composite and label are a function of the shapes covering it, in
+            // order, with their coverage; where none of that changed, neither did they.
+            // Shapes that changed places in the drawing order: everything they cover.
+            restricted_now.clear();
+            restricted_now.extend(
+                draws
+                    .iter()
+                    .map(|d| d.key)
+                    .filter(|&k| pos_prev[k as usize] != NO_KEY),
+            );
+            restricted_prev.clear();
+            restricted_prev.extend(
+                prev_draws
+                    .iter()
+                    .map(|d| d.key)
+                    .filter(|&k| pos_now[k as usize] != NO_KEY),
+            );
+            let first_moved = restricted_now
+                .iter()
+                .zip(&restricted_prev)
+                .position(|(a, b)| a != b);
+            if let Some(lo) = first_moved {
+                let back = restricted_now
+                    .iter()
+                    .rev()
+                    .zip(restricted_prev.iter().rev())
+                    .position(|(a, b)| a != b)
+                    .unwrap_or(0);
+                let hi = restricted_now.len() - back;
+                for &k in &restricted_now[lo..hi] {
+                    reordered[k as usize] = true;
+                }
+            }
+            for (j, d) in draws.iter().enumerate() {
+                let key = d.key as usize;
+                let new = &prepared[j];
+                match pos_prev[key] {
+                    NO_KEY => sensor.mark_all(new, &leds),
+                    i => {
+                        let (old_draw, old) = (&prev_draws[i as usize], &prev_prepared[i as usize]);
+                        let same_look = old_draw.intensity.to_bits() == d.intensity.to_bits()
+                            && old_draw.label == d.label;
+                        if redraw == Redraw::Everything || reordered[key] {
+                            sensor.mark_all(old, &leds);
+                            sensor.mark_all(new, &leds);
+                        } else if old_draw.same_as(d) {
+                            // Covers every pixel as in the previous step.
+                        } else if same_look && old.has_inner() && new.has_inner() {
+                            sensor.mark_moved(old, new);
+                        } else {
+                            sensor.mark_all(old, &leds);
+                            sensor.mark_all(new, &leds);
                         }
                     }
                 }
+                reordered[key] = false;
             }
-            // Evaluate every pixel drawn now or in the previous step whose brightness
-            // changed or that has a crossing pending.
-            let current = sensor.step;
-            let n_now = sensor.touched_now.len();
-            let n_prev = sensor.touched_prev.len();
-            for k in 0..(n_now + n_prev) {
-                let px = if k < n_now {
-                    sensor.touched_now[k] as usize
-                } else {
-                    let px = sensor.touched_prev[k - n_now] as usize;
-                    let s = &mut sensor.surface[px];
-                    if s.stamp == current {
-                        continue;
-                    }
-                    s.composite = s.background;
-                    px
+            for (i, d) in prev_draws.iter().enumerate() {
+                if pos_now[d.key as usize] == NO_KEY {
+                    sensor.mark_all(&prev_prepared[i], &leds);
+                }
+            }
+
+            // Which draws reach each tile.
+            tiles.clear();
+            boxes.clear();
+            for (j, shape) in prepared.iter().enumerate() {
+                let bbox = match *shape {
+                    Prepared::Led { marker, ring } => leds
+                        .boxes
+                        .get(marker)
+                        .and_then(|r| r.get(ring))
+                        .copied()
+                        .flatten(),
+                    _ => match (
+                        sensor.columns(shape.outer_cols()),
+                        sensor.rows(shape.outer_rows()),
+                    ) {
+                        (Some((x0, x1)), Some((y0, y1))) => Some((x0, x1, y0, y1)),
+                        _ => None,
+                    },
                 };
-                let surface = sensor.surface[px];
-                let brightness = surface.composite;
-                if brightness == surface.shown {
+                match bbox {
+                    Some(b) => {
+                        tiles.add(&sensor.grid, j as u32, b);
+                        boxes.push((b.0 as i32, b.1 as i32, b.2 as i32, b.3 as i32));
+                    }
+                    None => boxes.push((1, 0, 1, 0)),
+                }
+            }
+
+            // Recomposite the marked pixels and evaluate those drawn now or in the
+            // previous step (as if every covered pixel were drawn each step).
+            crossings.clear();
+            pending_next.clear();
+            // Pixels waiting for the refractory period that keep their composite (the
+            // marked ones are evaluated below).
+            for &px in &pending {
+                let px = px as usize;
+                let first = sensor.surface[px].first;
+                if sensor.is_marked(px) || first == NO_FIRST {
                     continue;
                 }
-                let pixel = &mut sensor.contrast[px];
-                let l0 = pixel.level;
-                // `shown` is NaN while a crossing is pending: the brightness may be
-                // the same, and then so is its logarithm.
-                let l1 = (brightness + offset).ln();
-                pixel.level = l1;
-                let mut reference = pixel.reference;
-                let mut last = pixel.last_event_us;
-                let (on, off) = (pixel.threshold_on, pixel.threshold_off);
-                let pending = loop {
-                    let diff = l1 - reference;
-                    let (target, polarity) = if diff >= on {
-                        (reference + on, 1u8)
-                    } else if diff <= -off {
-                        (reference - off, 0u8)
-                    } else {
-                        break false;
-                    };
-                    let span = l1 - l0;
-                    let fraction = if span.abs() > 1e-9 {
-                        f64::from((target - l0) / span).clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
-                    let crossing = t0 + fraction * dt_us;
-                    let fire = crossing.max(last + refractory);
-                    if fire > t1 {
-                        break true;
-                    }
-                    reference = target;
-                    last = fire;
-                    let latency = ev.jitter_us * jitter_rng.normal().abs();
-                    let t_us = ((fire + latency) as i64)
-                        .clamp(block_start_us, block_end_us.max(block_start_us + 1) - 1);
-                    block_t.push(t_us);
-                    let (x, y) = sensor.grid.coords(px);
-                    block_x.push(x as u16);
-                    block_y.push(y as u16);
-                    block_p.push(polarity);
-                    block_label.push(surface.label);
-                };
-                pixel.reference = reference;
-                pixel.last_event_us = last;
-                sensor.surface[px].shown = if pending { f32::NAN } else { brightness };
+                let (x, y) = sensor.grid.coords(px);
+                let order = draw_order(true, pos_now[usize::from(first)], x, y);
+                if evaluate(
+                    &mut sensor,
+                    px,
+                    order,
+                    t0,
+                    dt_us,
+                    offset,
+                    refractory,
+                    &mut crossings,
+                ) {
+                    pending_next.push(px as u32);
+                }
             }
+            for word in 0..sensor.dirty.len() {
+                let mut bits = sensor.dirty[word];
+                if bits == 0 {
+                    continue;
+                }
+                sensor.dirty[word] = 0;
+                while bits != 0 {
+                    let px = word * 64 + bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let (x, y) = sensor.grid.coords(px);
+                    let s = sensor.surface[px];
+                    let mut composite = s.background;
+                    let mut label = s.label;
+                    let mut first = NO_FIRST;
+                    let mut first_index = 0u32;
+                    for &j in &tiles.lists[px / TILE_PIXELS] {
+                        let (x0, x1, y0, y1) = boxes[j as usize];
+                        let (xi, yi) = (x as i32, y as i32);
+                        if xi < x0 || xi > x1 || yi < y0 || yi > y1 {
+                            continue;
+                        }
+                        let draw = &draws[j as usize];
+                        let Some(paint) = prepared[j as usize].paint(x, y, px, &leds) else {
+                            continue;
+                        };
+                        if first == NO_FIRST {
+                            first = draw.key as u16;
+                            first_index = j;
+                        }
+                        match paint {
+                            Paint::Over(coverage) => {
+                                let c = coverage.min(1.0);
+                                composite = composite * (1.0 - c) + c * draw.intensity;
+                                if c > 0.2 || label == NO_LABEL {
+                                    label = draw.label;
+                                }
+                            }
+                            Paint::Add(weight) => {
+                                let amount = weight * draw.intensity;
+                                composite += amount;
+                                if amount > 0.1 * s.background || label == NO_LABEL {
+                                    label = draw.label;
+                                }
+                            }
+                        }
+                    }
+                    let surface = &mut sensor.surface[px];
+                    let old_first = surface.first;
+                    surface.first = first;
+                    surface.composite = composite;
+                    surface.label = label;
+                    let order = if first != NO_FIRST {
+                        draw_order(true, first_index, x, y)
+                    } else if old_first != NO_FIRST {
+                        draw_order(false, pos_prev[usize::from(old_first)], x, y)
+                    } else {
+                        continue;
+                    };
+                    if evaluate(
+                        &mut sensor,
+                        px,
+                        order,
+                        t0,
+                        dt_us,
+                        offset,
+                        refractory,
+                        &mut crossings,
+                    ) {
+                        pending_next.push(px as u32);
+                    }
+                }
+            }
+            std::mem::swap(&mut pending, &mut pending_next);
+            // Latencies in drawing order (stable: a pixel's crossings keep theirs).
+            crossings.sort_by_key(|c| c.order);
+            for c in &crossings {
+                let latency = ev.jitter_us * jitter_rng.normal().abs();
+                let t_us = ((c.fire_us + latency) as i64)
+                    .clamp(block_start_us, block_end_us.max(block_start_us + 1) - 1);
+                block_t.push(t_us);
+                let (x, y) = sensor.grid.coords(c.px as usize);
+                block_x.push(x as u16);
+                block_y.push(y as u16);
+                block_p.push(c.polarity);
+                block_label.push(c.label);
+            }
+            for d in &prev_draws {
+                pos_prev[d.key as usize] = NO_KEY;
+            }
+            std::mem::swap(&mut pos_now, &mut pos_prev);
+            std::mem::swap(&mut draws, &mut prev_draws);
+            std::mem::swap(&mut prepared, &mut prev_prepared);
             step += 1;
         }
         // Background activity in this block.
@@ -973,12 +1546,126 @@ pub fn render_recording(
     Ok(stats)
 }
 
-impl Sensor {
-    /// A sub-pixel blob: dim its contrast by its area instead of drawing it smaller.
-    fn background_blend(&self, centre: Point2<f64>, intensity: f32, dim: f32) -> f32 {
-        let x = (centre.x.max(0.0) as usize).min(self.width - 1);
-        let y = (centre.y.max(0.0) as usize).min(self.height - 1);
-        let bg = self.surface[self.grid.index(x, y)].background;
-        bg + (intensity - bg) * dim
+/// The contrast model at one pixel for the step from `t0` (µs): the crossings of its
+/// thresholds while its log brightness moves linearly to that of its composite. Returns
+/// whether a crossing waits for the refractory period (then `shown` is NaN).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn evaluate(
+    sensor: &mut Sensor,
+    px: usize,
+    order: u64,
+    t0: f64,
+    dt_us: f64,
+    offset: f32,
+    refractory: f64,
+    crossings: &mut Vec<Crossing>,
+) -> bool {
+    let surface = sensor.surface[px];
+    let brightness = surface.composite;
+    if brightness == surface.shown {
+        return false;
+    }
+    let t1 = t0 + dt_us;
+    let pixel = &mut sensor.contrast[px];
+    let l0 = pixel.level;
+    // `shown` is NaN while a crossing is pending: the brightness may be the same, and
+    // then so is its logarithm.
+    let l1 = (brightness + offset).ln();
+    pixel.level = l1;
+    let mut reference = pixel.reference;
+    let mut last = pixel.last_event_us;
+    let (on, off) = (pixel.threshold_on, pixel.threshold_off);
+    let pending = loop {
+        let diff = l1 - reference;
+        let (target, polarity) = if diff >= on {
+            (reference + on, 1u8)
+        } else if diff <= -off {
+            (reference - off, 0u8)
+        } else {
+            break false;
+        };
+        let span = l1 - l0;
+        let fraction = if span.abs() > 1e-9 {
+            f64::from((target - l0) / span).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let crossing = t0 + fraction * dt_us;
+        let fire = crossing.max(last + refractory);
+        if fire > t1 {
+            break true;
+        }
+        reference = target;
+        last = fire;
+        crossings.push(Crossing {
+            order,
+            fire_us: fire,
+            px: px as u32,
+            polarity,
+            label: surface.label,
+        });
+    };
+    pixel.reference = reference;
+    pixel.last_event_us = last;
+    sensor.surface[px].shown = if pending { f32::NAN } else { brightness };
+    pending
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::SceneParams;
+
+    /// Renders with both strategies and requires the same events and labels: skipping
+    /// the pixels whose coverage cannot change must not change a single event.
+    fn same_as_full_redraw(recording: Recording, sway_amplitude_m: f64, seed: u64) {
+        let mut params = SceneParams::preset("small").unwrap();
+        params.calibration_duration_s = 0.6;
+        params.measurement_duration_s = 0.6;
+        params.insects.start_fraction_max = 0.0;
+        params.plants.sway_amplitude_m = sway_amplitude_m;
+        let scene = Scene::build(&params, seed).unwrap();
+        for camera in [Camera::Left, Camera::Right] {
+            let mut changed = MemorySink::default();
+            let mut full = MemorySink::default();
+            let a = render_with(
+                &scene,
+                &params,
+                recording,
+                camera,
+                seed,
+                &mut changed,
+                Redraw::Changed,
+            )
+            .unwrap();
+            let b = render_with(
+                &scene,
+                &params,
+                recording,
+                camera,
+                seed,
+                &mut full,
+                Redraw::Everything,
+            )
+            .unwrap();
+            assert!(
+                a.per_class[SourceClass::Plant as usize] > 100,
+                "the plants must move: {a:?}"
+            );
+            assert_eq!(a, b);
+            assert_eq!(changed.events, full.events);
+            assert_eq!(changed.labels, full.labels);
+        }
+    }
+
+    #[test]
+    fn measurement_matches_full_redraw_in_strong_wind() {
+        same_as_full_redraw(Recording::Measurement, 0.04, 3);
+    }
+
+    #[test]
+    fn calibration_matches_full_redraw() {
+        same_as_full_redraw(Recording::Calibration, 0.012, 1);
     }
 }
