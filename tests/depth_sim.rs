@@ -25,6 +25,10 @@ const P90_ERROR_PX: f64 = 3.0;
 /// Share of the observable flight time (cruising or hovering; landed insects barely
 /// move and fire few events) that must have points (the 90 %).
 const MIN_COVERAGE: f64 = 0.9;
+/// Share of the slices of landed insects (sitting on a swaying flower, a few events per
+/// slice) that must have points: `fallback_candidate_bins` raised it from 0.19–0.73 to
+/// 0.46–0.91 on these seeds; under 0.4 on any seed means that gain is lost.
+const MIN_LANDED_COVERAGE: f64 = 0.4;
 /// Flight time is judged in slices of this length (µs).
 const SLICE_US: i64 = 10_000;
 /// A point is attributed to the nearest insect within this distance in the rectified
@@ -226,7 +230,8 @@ fn depth_of_simulated_insects_meets_the_acceptance_on_five_seeds() {
         );
         if !(f.median_px <= MEDIAN_ERROR_PX
             && f.p90_px <= P90_ERROR_PX
-            && f.coverage >= MIN_COVERAGE)
+            && f.coverage >= MIN_COVERAGE
+            && f.landed_coverage >= MIN_LANDED_COVERAGE)
         {
             failures.push(seed);
         }

@@ -9,6 +9,7 @@
     min_depth_m: 0.25
     max_depth_m: 10.0
     candidate_bins: 1          # beyond the paper: right events one bin away are candidates too
+    fallback_candidate_bins: 5 # beyond the paper: left events without one look 5 bins away (slow, landed insects)
     match_polarity: true       # beyond the paper: ON pairs with ON, OFF with OFF
     accept_unique_pairs: true
     left_right_check: true

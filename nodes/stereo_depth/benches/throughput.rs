@@ -191,11 +191,19 @@ fn main() {
     let default = DepthConfig::from_node_config(&config(&[])).unwrap().0;
     let paper = DepthConfig::from_node_config(&config(&[
         ("candidate_bins", ParamValue::Integer(0)),
+        ("fallback_candidate_bins", ParamValue::Integer(0)),
         ("match_polarity", ParamValue::Bool(false)),
     ]))
     .unwrap()
     .0;
+    let no_fallback = DepthConfig::from_node_config(&config(&[(
+        "fallback_candidate_bins",
+        ParamValue::Integer(0),
+    )]))
+    .unwrap()
+    .0;
     let (core_default, points_default) = core_rate(&left, &right, &default);
+    let (core_no_fallback, points_no_fallback) = core_rate(&left, &right, &no_fallback);
     let (core_paper, points_paper) = core_rate(&left, &right, &paper);
     let node = node_rate(&left, &right);
     println!(
@@ -208,6 +216,10 @@ fn main() {
     println!(
         "| correlator, default parameters | {:.2} M | {points_default} |",
         core_default / 1e6
+    );
+    println!(
+        "| correlator, default without the far-candidate fallback | {:.2} M | {points_no_fallback} |",
+        core_no_fallback / 1e6
     );
     println!(
         "| correlator, paper configuration (peer) | {:.2} M | {points_paper} |",

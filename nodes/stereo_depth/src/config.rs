@@ -6,6 +6,12 @@ use beeline_runtime::node::NodeConfig;
 use beeline_runtime::params::ParamTable;
 use beeline_runtime::RuntimeError;
 
+/// Default of `fallback_candidate_bins`: an insect sitting on a swaying flower moves
+/// ≈ 5 cm/s, ≈ 0.05 px/ms at 1 m, so the same edge can reach the left and the right pixel
+/// many milliseconds apart; 5 bins recovered most of those events on the simulator's small
+/// seeds without costing points of cruising insects (README, Figures).
+const FALLBACK_CANDIDATE_BINS: u32 = 5;
+
 /// Parameters of stereo_depth (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DepthConfig {
@@ -25,6 +31,8 @@ pub struct DepthConfig {
     pub max_depth_m: f64,
     /// Right events this many time bins from the left event's bin are candidates too.
     pub candidate_bins: u32,
+    /// A left event without a candidate within `candidate_bins` looks this many bins away.
+    pub fallback_candidate_bins: u32,
     /// Pair events of equal polarity only.
     pub match_polarity: bool,
     /// Take a unique candidate pair directly.
@@ -74,6 +82,9 @@ impl DepthConfig {
         let candidate_bins = p
             .doc("Right events this many time bins before or after the left event's bin are candidates too (0: the same yt pixel, the paper).")
             .u32_in("candidate_bins", 1, 0..=10)?;
+        let fallback_candidate_bins = p
+            .doc("A left event without a candidate within candidate_bins looks this many bins away (slow edges reach the two pixel grids far apart in time); at most neighbourhood_px / 2, no fallback when <= candidate_bins.")
+            .u32_in("fallback_candidate_bins", FALLBACK_CANDIDATE_BINS, 0..=50)?;
         let match_polarity = p
             .doc("Pair events of equal polarity only (leading and trailing edges of an insect differ in polarity).")
             .bool_or("match_polarity", true)?;
@@ -110,6 +121,7 @@ impl DepthConfig {
             min_depth_m,
             max_depth_m,
             candidate_bins,
+            fallback_candidate_bins,
             match_polarity,
             accept_unique_pairs,
             left_right_check,
@@ -158,6 +170,16 @@ impl DepthConfig {
                 format!("must be below half of window_ms = {} ms", self.window_ms),
             ));
         }
+        if self.fallback_candidate_bins > self.neighbourhood_px / 2 {
+            return Err(fail(
+                "fallback_candidate_bins",
+                self.fallback_candidate_bins.to_string(),
+                format!(
+                    "must be at most neighbourhood_px / 2 = {} bins, so that candidates lie within the window's context",
+                    self.neighbourhood_px / 2
+                ),
+            ));
+        }
         if self.max_depth_m <= self.min_depth_m {
             return Err(fail(
                 "max_depth_m",
@@ -197,6 +219,7 @@ impl DepthConfig {
                 min_disparity_px,
                 max_disparity_px,
                 candidate_bins: self.candidate_bins,
+                fallback_candidate_bins: self.fallback_candidate_bins,
                 match_polarity: self.match_polarity,
                 accept_unique_pairs: self.accept_unique_pairs,
                 left_right_check: self.left_right_check,

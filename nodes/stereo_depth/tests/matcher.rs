@@ -16,6 +16,7 @@ fn params() -> MatchParams {
         min_disparity_px: 1,
         max_disparity_px: 200,
         candidate_bins: 0,
+        fallback_candidate_bins: 0,
         match_polarity: true,
         accept_unique_pairs: true,
         left_right_check: true,
@@ -137,6 +138,43 @@ fn candidates_in_neighbouring_bins_when_asked() {
         matcher.match_cell(5, xt_key(300, 1)),
         CellMatch::Matched { .. }
     ));
+}
+
+#[test]
+fn far_candidates_only_when_none_is_near() {
+    // A slow edge: the right event of the left one (bin 5, column 300) comes 4 bins later.
+    let left = occupancy(&[(5, 300, 1)]);
+    let far_only = occupancy(&[(9, 270, 1)]);
+    let near = MatchParams {
+        candidate_bins: 1,
+        ..params()
+    };
+    let fallback = MatchParams {
+        fallback_candidate_bins: 5,
+        ..near
+    };
+    assert_eq!(
+        RowMatcher::new(&left, &far_only, near).match_cell(5, xt_key(300, 1)),
+        CellMatch::Unmatched(Unmatched::NoCandidate)
+    );
+    let found = RowMatcher::new(&left, &far_only, fallback).match_cell(5, xt_key(300, 1));
+    assert!(
+        matches!(found, CellMatch::Matched { disparity_px, .. } if (disparity_px - 30.0).abs() <= OFFSET_TOLERANCE_PX),
+        "{found:?}"
+    );
+    // A candidate within candidate_bins wins: the far one is not looked at.
+    let both = occupancy(&[(6, 280, 1), (9, 270, 1)]);
+    let found = RowMatcher::new(&left, &both, fallback).match_cell(5, xt_key(300, 1));
+    assert!(
+        matches!(found, CellMatch::Matched { disparity_px, .. } if (disparity_px - 20.0).abs() <= OFFSET_TOLERANCE_PX),
+        "{found:?}"
+    );
+    // Beyond the fallback's reach: still no candidate.
+    let too_far = occupancy(&[(11, 270, 1)]);
+    assert_eq!(
+        RowMatcher::new(&left, &too_far, fallback).match_cell(5, xt_key(300, 1)),
+        CellMatch::Unmatched(Unmatched::NoCandidate)
+    );
 }
 
 #[test]

@@ -259,6 +259,11 @@ fn parameters_are_validated_at_start_up() {
         depth.contains("max_depth_m") && depth.contains("min_depth_m"),
         "{depth}"
     );
+    let far = message(&[("fallback_candidate_bins", ParamValue::Integer(10))]);
+    assert!(
+        far.contains("fallback_candidate_bins") && far.contains("10") && far.contains("9 bins"),
+        "{far}"
+    );
     let unknown = message(&[("window_s", ParamValue::Double(1.0))]);
     assert!(unknown.contains("window_s"), "{unknown}");
     let range = message(&[("time_bin_us", ParamValue::Integer(1))]);

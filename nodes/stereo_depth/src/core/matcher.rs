@@ -21,6 +21,10 @@ pub struct MatchParams {
     /// Right events this many time bins before or after the left event's bin are
     /// candidates too (0: the same yt pixel only, as in the paper).
     pub candidate_bins: u32,
+    /// A left event without a candidate within `candidate_bins` looks this many bins away
+    /// (no fallback when ≤ `candidate_bins`): a slow edge crosses the two cameras' pixel
+    /// grids up to one pixel's travel time apart.
+    pub fallback_candidate_bins: u32,
     /// Pair events of equal polarity only; the xt images are then per polarity.
     pub match_polarity: bool,
     /// Take a unique candidate pair directly.
@@ -199,32 +203,24 @@ impl<'a> RowMatcher<'a> {
         best.map(|(d, s)| (d, s, tied_far))
     }
 
-    /// The bins searched for candidates of a left event in `bin`.
-    fn candidate_bins(&self, bin: u32) -> std::ops::RangeInclusive<u32> {
-        let k = self.params.candidate_bins;
-        bin.saturating_sub(k)..=(bin + k).min(self.left.bins().saturating_sub(1))
+    /// The bins within `reach` of `bin`.
+    fn candidate_bins(&self, bin: u32, reach: u32) -> std::ops::RangeInclusive<u32> {
+        bin.saturating_sub(reach)..=(bin + reach).min(self.left.bins().saturating_sub(1))
     }
 
     /// Columns of `occupancy` within `[low, high]` with the polarity of `key`, over the
-    /// candidate bins of `bin`, sorted and distinct; and how many events of that
-    /// polarity the bins hold in the whole row.
+    /// bins within `reach` of `bin`, sorted and distinct.
     fn candidates(
         &self,
         occupancy: &RowOccupancy,
         bin: u32,
         key: u16,
-        low: i32,
-        high: i32,
-    ) -> (Vec<i32>, usize) {
+        (low, high): (i32, i32),
+        reach: u32,
+    ) -> Vec<i32> {
         let polarity = key & 1;
         let mut columns = Vec::new();
-        let mut in_row = 0;
-        for b in self.candidate_bins(bin) {
-            in_row += occupancy
-                .keys(b)
-                .iter()
-                .filter(|&&k| k & 1 == polarity)
-                .count();
+        for b in self.candidate_bins(bin, reach) {
             columns.extend(
                 occupancy
                     .keys_in(b, low, high)
@@ -235,33 +231,42 @@ impl<'a> RowMatcher<'a> {
         }
         columns.sort_unstable();
         columns.dedup();
-        (columns, in_row)
+        columns
+    }
+
+    /// Whether the bins within `reach` of `bin` hold at most one pixel of `occupancy`
+    /// with the polarity of `key` in the whole row (asked only for a single candidate, so
+    /// the count stops at two).
+    fn alone_in_row(&self, occupancy: &RowOccupancy, bin: u32, key: u16, reach: u32) -> bool {
+        self.candidate_bins(bin, reach)
+            .flat_map(|b| occupancy.keys(b).iter())
+            .filter(|&&k| k & 1 == key & 1)
+            .nth(1)
+            .is_none()
     }
 
     /// Matches the left xt pixel (`bin`, `key`).
     pub fn match_cell(&self, bin: u32, key: u16) -> CellMatch {
         let p = &self.params;
         let xl = i32::from(key >> 1);
-        let (right_columns, right_in_row) = self.candidates(
-            self.right,
-            bin,
-            key,
-            xl - p.max_disparity_px,
-            xl - p.min_disparity_px,
-        );
-        let left_in_bin = self
-            .left
-            .keys(bin)
-            .iter()
-            .filter(|&&k| k & 1 == key & 1)
-            .count();
+        let range = (xl - p.max_disparity_px, xl - p.min_disparity_px);
+        let mut reach = p.candidate_bins;
+        let mut right_columns = self.candidates(self.right, bin, key, range, reach);
+        if right_columns.is_empty() && p.fallback_candidate_bins > reach {
+            reach = p.fallback_candidate_bins;
+            right_columns = self.candidates(self.right, bin, key, range, reach);
+        }
         // Tried smallest disparity (largest right column) first.
         let Some((disparity, overlaps, tied_far)) =
             self.best(bin, right_columns.iter().rev().map(|&xr| (xl, xl - xr)))
         else {
             return CellMatch::Unmatched(Unmatched::NoCandidate);
         };
-        let unique = right_columns.len() == 1 && right_in_row == 1 && left_in_bin == 1;
+        // Unique: one candidate column, this left pixel alone in its bin (it is there, so
+        // at most one) and the right pixel alone in the searched bins.
+        let unique = right_columns.len() == 1
+            && self.alone_in_row(self.left, bin, key, 0)
+            && self.alone_in_row(self.right, bin, key, reach);
         if !(unique && p.accept_unique_pairs) {
             if overlaps <= p.min_overlaps {
                 return CellMatch::Unmatched(Unmatched::TooFewOverlaps);
@@ -271,12 +276,12 @@ impl<'a> RowMatcher<'a> {
             }
             if p.left_right_check {
                 let xr = xl - disparity;
-                let (left_columns, _) = self.candidates(
+                let left_columns = self.candidates(
                     self.left,
                     bin,
                     key,
-                    xr + p.min_disparity_px,
-                    xr + p.max_disparity_px,
+                    (xr + p.min_disparity_px, xr + p.max_disparity_px),
+                    reach,
                 );
                 let back = self.best(bin, left_columns.iter().map(|&c| (c, c - xr)));
                 let consistent = match back {
