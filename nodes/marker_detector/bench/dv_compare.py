@@ -1,6 +1,6 @@
 """Density-filter benchmark, the dv-processing side (BENCHMARKS.md, "Marker detector").
 
-Writes two event sets (seeded, identical on every run) into DIR as raw little-endian
+Writes three event sets (seeded, identical on every run) into DIR as raw little-endian
 columns (t.i64, x.u16, y.u16, p.u8) for `cargo bench -p marker_detector --bench
 density_filter -- DIR`, and times dv-processing's BackgroundActivityNoiseFilter on the
 same events (the filter alone: EventStores are built before the clock starts).
@@ -62,6 +62,43 @@ def meadow(rng, n=8_500_000, duration_us=10_000_000):
     p = np.concatenate([pe, pn])
     order = np.argsort(t, kind="stable")
     return t[order], x[order], y[order], p[order]
+
+
+def markers(rng, duration_us=30_000_000, noise_hz_per_px=0.05):
+    """Four blinking LED ring markers (the table's periods and ring delays) + sparse
+    background activity: dense bursts, where the density rule keeps events."""
+    periods_ms = [537, 667, 883, 1103]
+    delays_ms = [55, 70, 85, 100]
+    rings = [(24, 40.0), (16, 30.0), (12, 22.0), (7, 12.0)]  # (LEDs, radius px)
+    centres = [(250, 200), (950, 220), (300, 520), (1000, 500)]
+    blob = [(dx, dy) for dx in range(-1, 2) for dy in range(-1, 2)]
+    ts, xs, ys, ps = [], [], [], []
+    for (cx, cy), period_ms, delay_ms in zip(centres, periods_ms, delays_ms):
+        phase_us = rng.uniform(0, period_ms * 1000)
+        for k, (leds, radius) in enumerate(rings):
+            angles = np.arange(leds) * 2 * np.pi / leds
+            px = np.array([round(cx + radius * np.cos(a)) + dx for a in angles for dx, _ in blob])
+            py = np.array([round(cy + radius * np.sin(a)) + dy for a in angles for _, dy in blob])
+            on = phase_us + k * delay_ms * 1000 + np.arange(0, duration_us, period_ms * 1000)
+            for switch, polarity in [(on, 1), (on + period_ms * 500, 0)]:
+                switch = switch[switch < duration_us]
+                # 4 events per pixel and switch, spread over a few hundred microseconds.
+                reps = 4
+                t = np.repeat(switch, px.size * reps) + rng.exponential(150, switch.size * px.size * reps)
+                ts.append(t.astype(np.int64))
+                xs.append(np.tile(np.repeat(px, reps), switch.size))
+                ys.append(np.tile(np.repeat(py, reps), switch.size))
+                ps.append(np.full(t.size, polarity, dtype=np.uint8))
+    n_noise = int(noise_hz_per_px * WIDTH * HEIGHT * duration_us / 1e6)
+    ts.append(rng.integers(0, duration_us, n_noise).astype(np.int64))
+    xs.append(rng.integers(0, WIDTH, n_noise))
+    ys.append(rng.integers(0, HEIGHT, n_noise))
+    ps.append(rng.integers(0, 2, n_noise).astype(np.uint8))
+    t = np.concatenate(ts)
+    keep = t < duration_us
+    order = np.argsort(t[keep], kind="stable")
+    cols = [np.concatenate(c)[keep][order] for c in (ts, xs, ys, ps)]
+    return cols[0], cols[1].astype(np.uint16), cols[2].astype(np.uint16), cols[3]
 
 
 def write(directory, name, cols):
@@ -133,7 +170,7 @@ def serve(directory, names):
 def main():
     directory = Path(sys.argv[1])
     mode = sys.argv[2] if len(sys.argv) > 2 else ""
-    sets = {"uniform_noise": uniform_noise, "meadow": meadow}
+    sets = {"uniform_noise": uniform_noise, "meadow": meadow, "markers": markers}
     if mode == "--serve":
         serve(directory, list(sets))
         return

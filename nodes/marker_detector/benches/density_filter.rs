@@ -31,7 +31,7 @@ const MIN_NEIGHBOURS: u32 = 6;
 /// Events cross-checked against the straightforward reference rule (its cost grows with
 /// each pixel's history, so the whole sets would take minutes).
 const CHECKED_EVENTS: usize = 300_000;
-const SETS: [&str; 2] = ["uniform_noise", "meadow"];
+const SETS: [&str; 3] = ["uniform_noise", "meadow", "markers"];
 
 fn read<T: Copy>(path: &Path, size: usize, from: fn(&[u8]) -> T) -> Vec<T> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -14,8 +14,10 @@
 //!   dropped after reading three short rows of bytes; a tick that passes (a recent event,
 //!   or one 256 ticks older by chance) sends the event to the exact check;
 //! - the exact **newest** time per pixel (`u32` µs from an origin), read by the exact check;
-//! - the **older** times, read only for neighbours that fired within the window, and
-//!   written only when the pixel itself fired within the window: a time older than a
+//! - the **older** times, a ring of `min_neighbours - 1` slots per pixel (in no order:
+//!   a check counts every slot within the window), read only for neighbours whose newest
+//!   time is within the window, and written only when the pixel itself fired within the
+//!   window: a time older than a
 //!   window before `now` can never count again (input in time order), so a quiet pixel's
 //!   event writes its tick and newest time and nothing else.
 
@@ -55,9 +57,13 @@ pub struct DensityFilter {
     tick_shift: u32,
     /// Newest event time per padded pixel.
     newest: Vec<StoredTime>,
-    /// Older event times per padded pixel, newest first, `older_depth` each. Entries
-    /// older than a window before the pixel's newest time are stale and never count.
+    /// Older event times per padded pixel, a ring of `older_depth` slots each. It holds
+    /// the pixel's latest `older_depth` times before the newest among those that were
+    /// within a window of the next event; the rest (stale, overwritten or never set)
+    /// are more than a window old and never count.
     older: Vec<StoredTime>,
+    /// Next ring slot to write per padded pixel (`< older_depth ≤ 63`).
+    heads: Vec<u8>,
     /// Event time (µs) that stored time 0 stands for; set by the first event.
     origin_us: Option<i64>,
 }
@@ -83,6 +89,7 @@ impl DensityFilter {
             tick_shift: u32::BITS - (window_us - 1).leading_zeros(),
             newest: vec![0; cells],
             older: vec![0; cells * older_depth],
+            heads: vec![0; if older_depth > 0 { cells } else { 0 }],
             origin_us: None,
         }
     }
@@ -102,6 +109,7 @@ impl DensityFilter {
         self.ticks.fill(0);
         self.newest.fill(0);
         self.older.fill(0);
+        self.heads.fill(0);
         self.origin_us = None;
     }
 
@@ -202,20 +210,15 @@ impl DensityFilter {
         if n_recent == 0 || self.older_depth == 0 {
             return false;
         }
-        // Second pass: older times of the neighbours that fired recently.
+        // Second pass: older times of the neighbours that fired recently (each slot
+        // within the window is one more event, the ring's order does not matter).
         let centre = corner + stride + 1;
         let mut count = n_recent;
         for (offset, _) in NEIGHBOURS.iter().zip(flags).filter(|(_, f)| *f) {
             let j = centre.wrapping_add_signed(offset.1 * stride as isize + offset.0);
             let start = j * self.older_depth;
-            let Some(times) = self.older.get(start..start + self.older_depth) else {
-                continue;
-            };
-            for &t in times {
-                if !recent(t) {
-                    break;
-                }
-                count += 1;
+            if let Some(times) = self.older.get(start..start + self.older_depth) {
+                count += times.iter().filter(|&&t| recent(t)).count();
                 if count >= need {
                     return true;
                 }
@@ -242,9 +245,19 @@ impl DensityFilter {
         let stale = previous.saturating_add(self.window_us) < now;
         if !stale {
             let start = cell * self.older_depth;
-            if let Some(times) = self.older.get_mut(start..start + self.older_depth) {
-                times.rotate_right(1);
-                times[0] = previous;
+            if let (Some(head), Some(times)) = (
+                self.heads.get_mut(cell),
+                self.older.get_mut(start..start + self.older_depth),
+            ) {
+                let slot = usize::from(*head);
+                if let Some(t) = times.get_mut(slot) {
+                    *t = previous;
+                }
+                *head = if slot + 1 >= self.older_depth {
+                    0
+                } else {
+                    (slot + 1) as u8
+                };
             }
         }
     }
