@@ -9,7 +9,11 @@
     min_depth_m: 0.25
     max_depth_m: 10.0
     candidate_bins: 1          # beyond the paper: right events one bin away are candidates too
-    fallback_candidate_bins: 5 # beyond the paper: left events without one look 5 bins away (slow, landed insects)
+    # Beyond the paper: left events without a candidate may look this many bins away (slow,
+    # landed insects; the node's default is 5). Off in the pipeline: on small seeds 1-5 it
+    # added 1-2 points of coverage but cost the tracker 2 of 10 matches (identity switches
+    # at flowers) and seed 1 a spurious visit (lead, commit f444317; tracker README).
+    fallback_candidate_bins: 0
     match_polarity: true       # beyond the paper: ON pairs with ON, OFF with OFF
     accept_unique_pairs: true
     left_right_check: true
