@@ -14,5 +14,6 @@ pub fn registry() -> NodeRegistry {
     marker_detector::register(&mut registry);
     tracker::register(&mut registry);
     beeline_runtime::probe::register(&mut registry);
+    beeline_runtime::live::recorder::register(&mut registry);
     registry
 }

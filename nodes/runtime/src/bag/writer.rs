@@ -304,22 +304,10 @@ impl BagWriter {
         result.map_err(|e| self.mcap_error(e))
     }
 
-    /// Writes the MCAP summary (indexes and statistics) and `metadata.yaml`; returns the
-    /// bag directory.
-    pub fn finish(mut self) -> Result<PathBuf, RuntimeError> {
-        let Some(mut mcap) = self.mcap.take() else {
-            return Err(self.mcap_error(mcap::McapError::AttemptedWriteAfterFailure));
-        };
-        mcap.finish().map_err(|e| self.mcap_error(e))?;
-        // finish() wrote the summary into the BufWriter; flush it to the file.
-        let mut buffered = mcap.into_inner();
-        std::io::Write::flush(&mut buffered).map_err(|e| RuntimeError::io(&self.mcap_path, e))?;
-        let file = buffered
-            .into_inner()
-            .map_err(|e| RuntimeError::io(&self.mcap_path, e.into_error()))?;
-        file.sync_all()
-            .map_err(|e| RuntimeError::io(&self.mcap_path, e))?;
-
+    /// Writes `metadata.yaml` for what was written so far. After [`BagWriter::flush`]
+    /// its counts are exactly the messages in closed chunks, so a writer killed later
+    /// leaves a bag whose metadata matches what a reader finds up to its last chunk.
+    pub fn write_metadata(&self) -> Result<(), RuntimeError> {
         let (start_ns, end_ns) = self.time_range_ns.unwrap_or((0, 0));
         let duration_ns = end_ns - start_ns;
         let topics: Vec<MetadataTopic<'_>> = self
@@ -342,7 +330,32 @@ impl BagWriter {
         }];
         let yaml = render_metadata_yaml(&topics, &files, start_ns, duration_ns);
         let metadata_path = self.dir.join(METADATA_FILE_NAME);
-        std::fs::write(&metadata_path, yaml).map_err(|e| RuntimeError::io(&metadata_path, e))?;
+        // Written aside and renamed: a process killed meanwhile leaves the previous
+        // metadata.yaml whole, never half of one.
+        let partial_path = self.dir.join(format!("{METADATA_FILE_NAME}.partial"));
+        std::fs::write(&partial_path, yaml).map_err(|e| RuntimeError::io(&partial_path, e))?;
+        std::fs::rename(&partial_path, &metadata_path)
+            .map_err(|e| RuntimeError::io(&metadata_path, e))?;
+        Ok(())
+    }
+
+    /// Writes the MCAP summary (indexes and statistics) and `metadata.yaml`; returns the
+    /// bag directory.
+    pub fn finish(mut self) -> Result<PathBuf, RuntimeError> {
+        let Some(mut mcap) = self.mcap.take() else {
+            return Err(self.mcap_error(mcap::McapError::AttemptedWriteAfterFailure));
+        };
+        mcap.finish().map_err(|e| self.mcap_error(e))?;
+        // finish() wrote the summary into the BufWriter; flush it to the file.
+        let mut buffered = mcap.into_inner();
+        std::io::Write::flush(&mut buffered).map_err(|e| RuntimeError::io(&self.mcap_path, e))?;
+        let file = buffered
+            .into_inner()
+            .map_err(|e| RuntimeError::io(&self.mcap_path, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| RuntimeError::io(&self.mcap_path, e))?;
+
+        self.write_metadata()?;
         Ok(self.dir.clone())
     }
 }

@@ -21,6 +21,7 @@
 
 pub mod flow;
 pub mod raw;
+pub mod recorder;
 
 use crate::node::{Durability, Input, Node, NodeConfig, Outbox, Port, Production, Published};
 use crate::RuntimeError;
