@@ -52,25 +52,35 @@ struct Entry {
     species: String,
 }
 
+/// The map form, `{units: m, flowers: [...]}`.
 #[derive(Deserialize)]
-#[serde(untagged)]
-enum File {
-    List(Vec<Entry>),
-    Map {
-        #[serde(default)]
-        units: Option<String>,
-        flowers: Vec<Entry>,
-    },
+#[serde(deny_unknown_fields)]
+struct MapFile {
+    #[serde(default)]
+    units: Option<String>,
+    flowers: Vec<Entry>,
 }
+
+/// What the file must hold, for error messages.
+const EXPECTED: &str =
+    "expected a list of {id, position: [x, y, z], species} or {units: m, flowers: [...]}";
 
 /// Reads the text of a flowers file; `Err` says what is wrong (the caller adds the path).
 pub fn parse_flowers(text: &str) -> Result<FlowerList, String> {
-    let file: File = serde_yaml::from_str(text).map_err(|e| {
-        format!("{e} (expected a list of {{id, position: [x, y, z], species}} or {{units: m, flowers: [...]}})")
-    })?;
-    let (units, entries) = match file {
-        File::List(entries) => (FlowerUnits::Sfm, entries),
-        File::Map { units, flowers } => {
+    // Read as YAML first and then as the form it has, so that a wrong entry is reported
+    // as itself (an untagged enum would only say that no form matched).
+    let value: serde_yaml::Value =
+        serde_yaml::from_str(text).map_err(|e| format!("{e} ({EXPECTED})"))?;
+    let (units, entries) = match value {
+        serde_yaml::Value::Null => return Err(format!("the file is empty ({EXPECTED})")),
+        serde_yaml::Value::Sequence(_) => {
+            let entries: Vec<Entry> =
+                serde_yaml::from_value(value).map_err(|e| format!("{e} ({EXPECTED})"))?;
+            (FlowerUnits::Sfm, entries)
+        }
+        serde_yaml::Value::Mapping(_) => {
+            let MapFile { units, flowers } =
+                serde_yaml::from_value(value).map_err(|e| format!("{e} ({EXPECTED})"))?;
             let units = match units.as_deref() {
                 None | Some("sfm") => FlowerUnits::Sfm,
                 Some("m") => FlowerUnits::Metres,
@@ -79,6 +89,12 @@ pub fn parse_flowers(text: &str) -> Result<FlowerList, String> {
                 }
             };
             (units, flowers)
+        }
+        other => {
+            return Err(format!(
+                "found {} ({EXPECTED})",
+                serde_yaml::to_string(&other).unwrap_or_default().trim_end()
+            ))
         }
     };
     let mut flowers = Vec::with_capacity(entries.len());
@@ -177,6 +193,31 @@ mod tests {
         assert!(parse_flowers("- {id: 1, position: [.nan, 0, 0]}")
             .unwrap_err()
             .contains("not finite"));
+    }
+
+    #[test]
+    fn empty_files_wrong_entries_and_typos_are_named() {
+        let empty = parse_flowers("").unwrap_err();
+        assert!(empty.contains("the file is empty"), "{empty}");
+        // The wrong entry itself, not "no variant of an untagged enum".
+        let short = parse_flowers(
+            "- {id: 1, position: [0, 0, 0]}
+- {id: 2, position: [1, 2]}
+",
+        )
+        .unwrap_err();
+        assert!(short.contains("invalid length 2"), "{short}");
+        assert!(!short.contains("untagged"), "{short}");
+        // `unit: m` would otherwise be ignored and metres read as SfM units.
+        let typo = parse_flowers(
+            "unit: m
+flowers: []
+",
+        )
+        .unwrap_err();
+        assert!(typo.contains("unknown field `unit`"), "{typo}");
+        let scalar = parse_flowers("42").unwrap_err();
+        assert!(scalar.contains("found 42"), "{scalar}");
     }
 
     #[test]
