@@ -411,6 +411,22 @@ impl Prepared {
         }
     }
 
+    /// `(outer_row(y), inner_row(y))`, bit for bit; for a capsule in one pass that
+    /// shares the row's offsets, the along-segment range and the end-disc tests.
+    #[inline]
+    fn rows_at(&self, y: f64) -> (Run, Run) {
+        match *self {
+            Prepared::Capsule { a, ab, r_eff, .. } => capsule_rows(
+                a,
+                ab,
+                r_eff + 0.5 + REGION_SLACK_PX,
+                r_eff - 0.5 - REGION_SLACK_PX,
+                y,
+            ),
+            _ => (self.outer_row(y), self.inner_row(y)),
+        }
+    }
+
     /// The x-interval of row `y` whose pixel centres all have coverage exactly 1.
     fn inner_row(&self, y: f64) -> Option<(f64, f64)> {
         match *self {
@@ -510,6 +526,66 @@ fn capsule_row(a: Point2<f64>, ab: Vector2<f64>, radius: f64, y: f64) -> Option<
     (lo <= hi).then_some((lo, hi))
 }
 
+/// An x-interval of a row, if the row meets the region.
+type Run = Option<(f64, f64)>;
+
+/// `(capsule_row(a, ab, outer, y), capsule_row(a, ab, inner, y))` where `inner <
+/// outer` (`None` for the inner one when `inner ≤ 0`), with the same arithmetic.
+fn capsule_rows(
+    a: Point2<f64>,
+    ab: Vector2<f64>,
+    outer: f64,
+    inner: f64,
+    y: f64,
+) -> (Run, Run) {
+    let has_inner = inner > 0.0;
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut lo_in, mut hi_in) = (f64::INFINITY, f64::NEG_INFINITY);
+    for end in [a, a + ab] {
+        let dy = y - end.y;
+        let h2 = outer * outer - dy * dy;
+        if h2 >= 0.0 {
+            let h = h2.sqrt();
+            lo = lo.min(end.x - h);
+            hi = hi.max(end.x + h);
+            // A disc of the smaller radius reaches the row only where the larger does.
+            let h2_in = inner * inner - dy * dy;
+            if has_inner && h2_in >= 0.0 {
+                let h_in = h2_in.sqrt();
+                lo_in = lo_in.min(end.x - h_in);
+                hi_in = hi_in.max(end.x + h_in);
+            }
+        }
+    }
+    let len2 = ab.norm_squared();
+    if len2 > 0.0 {
+        let dy = y - a.y;
+        let len = len2.sqrt();
+        if let Some((l1, h1)) = linear_range(ab.x, dy * ab.y, 0.0, len2) {
+            if let Some((l2, h2)) = linear_range(-ab.y, ab.x * dy, -outer * len, outer * len) {
+                let (l, h) = (l1.max(l2), h1.min(h2));
+                if l <= h {
+                    lo = lo.min(a.x + l);
+                    hi = hi.max(a.x + h);
+                }
+            }
+            if has_inner {
+                if let Some((l2, h2)) = linear_range(-ab.y, ab.x * dy, -inner * len, inner * len) {
+                    let (l, h) = (l1.max(l2), h1.min(h2));
+                    if l <= h {
+                        lo_in = lo_in.min(a.x + l);
+                        hi_in = hi_in.max(a.x + h);
+                    }
+                }
+            }
+        }
+    }
+    (
+        (lo <= hi).then_some((lo, hi)),
+        (has_inner && lo_in <= hi_in).then_some((lo_in, hi_in)),
+    )
+}
+
 /// `{u : lo ≤ slope·u + offset ≤ hi}`.
 fn linear_range(slope: f64, offset: f64, lo: f64, hi: f64) -> Option<(f64, f64)> {
     if slope.abs() < 1e-12 {
@@ -538,9 +614,11 @@ fn pixel_range(lo: f64, hi: f64, size: usize) -> Option<(usize, usize)> {
     if lo.is_nan() || hi.is_nan() || lo > hi {
         return None;
     }
-    // Both are ≥ 0 here, so truncation is the floor.
-    let first = lo as usize + usize::from(((lo as usize) as f64) < lo);
-    let last = hi as usize;
+    // Both are in 0..size here, so truncation is the floor; through u32, one
+    // conversion instruction (f64 → usize needs a branchy sequence on x86-64).
+    let (lo_trunc, hi_trunc) = (lo as u32, hi as u32);
+    let first = lo_trunc as usize + usize::from(f64::from(lo_trunc) < lo);
+    let last = hi_trunc as usize;
     (first <= last).then_some((first, last))
 }
 
@@ -653,6 +731,8 @@ struct Contrast {
 const TILE_PX: usize = 16;
 /// Pixels per tile.
 const TILE_PIXELS: usize = TILE_PX * TILE_PX;
+// The dirty bitmap's 64-bit words must not straddle tiles.
+const _: () = assert!(TILE_PIXELS.is_multiple_of(64));
 
 /// Where pixel (x, y) is stored: the arrays hold 16×16 tiles row by row, each tile's
 /// pixels column by column. A step recomposites the edges of thin, mostly vertical
@@ -687,6 +767,17 @@ impl Grid {
         ((y / TILE_PX) * self.tiles_x + x / TILE_PX) * TILE_PIXELS
             + (x % TILE_PX) * TILE_PX
             + y % TILE_PX
+    }
+
+    /// `index(x, y) = row_base(y) + column_offset(x)`.
+    #[inline]
+    fn row_base(&self, y: usize) -> usize {
+        (y / TILE_PX) * self.tiles_x * TILE_PIXELS + y % TILE_PX
+    }
+
+    #[inline]
+    fn column_offset(&self, x: usize) -> usize {
+        (x / TILE_PX) * TILE_PIXELS + (x % TILE_PX) * TILE_PX
     }
 
     /// Pixel (x, y) of an array index.
@@ -867,28 +958,27 @@ impl Sensor {
         };
         for y in y_lo..=y_hi {
             let yc = y as f64 + PIXEL_CENTRE_PX;
-            let hull = match (
-                self.columns(old.outer_row(yc)),
-                self.columns(new.outer_row(yc)),
-            ) {
+            let (old_outer, old_inner) = old.rows_at(yc);
+            let (new_outer, new_inner) = new.rows_at(yc);
+            let hull = match (self.columns(old_outer), self.columns(new_outer)) {
                 (Some((a0, a1)), Some((b0, b1))) => (a0.min(b0), a1.max(b1)),
                 (Some(a), None) | (None, Some(a)) => a,
                 (None, None) => continue,
             };
-            let inner = match (
-                self.columns(old.inner_row(yc)),
-                self.columns(new.inner_row(yc)),
-            ) {
+            let inner = match (self.columns(old_inner), self.columns(new_inner)) {
                 (Some((a0, a1)), Some((b0, b1))) if a0.max(b0) <= a1.min(b1) => {
                     Some((a0.max(b0), a1.min(b1)))
                 }
                 _ => None,
             };
-            for x in hull.0..=hull.1 {
-                if inner.is_some_and(|(i0, i1)| (i0..=i1).contains(&x)) {
-                    continue;
-                }
-                self.mark(x, y);
+            // The hull less the inner run: two runs of one row.
+            let (skip_lo, skip_hi) = match inner {
+                Some((i0, i1)) => (i0, i1 + 1),
+                None => (hull.1 + 1, hull.1 + 1),
+            };
+            let row_base = self.grid.row_base(y);
+            for x in (hull.0..=hull.1).filter(|x| !(skip_lo..skip_hi).contains(x)) {
+                self.mark_index(row_base + self.grid.column_offset(x));
             }
         }
     }
@@ -1184,7 +1274,7 @@ fn render_with(
     let mut block_y: Vec<u16> = Vec::new();
     let mut block_p: Vec<u8> = Vec::new();
     let mut block_label: Vec<u16> = Vec::new();
-    let mut order: Vec<u32> = Vec::new();
+    let mut order: Vec<(i64, u64, u32)> = Vec::new();
     let mut columns = EventColumns::default();
     let mut labels: Vec<Label> = Vec::new();
     let mut step: u64 = 0;
@@ -1425,10 +1515,15 @@ fn render_with(
                     continue;
                 }
                 sensor.dirty[word] = 0;
+                // A word's 64 pixels lie in one tile: its origin once per word (a
+                // division by the run-time tile count), then shifts.
+                let tile_start = word * 64 / TILE_PIXELS * TILE_PIXELS;
+                let (tile_x0, tile_y0) = sensor.grid.coords(tile_start);
                 while bits != 0 {
                     let px = word * 64 + bits.trailing_zeros() as usize;
                     bits &= bits - 1;
-                    let (x, y) = sensor.grid.coords(px);
+                    let within = px - tile_start;
+                    let (x, y) = (tile_x0 + within / TILE_PX, tile_y0 + within % TILE_PX);
                     let s = sensor.surface[px];
                     let mut composite = s.background;
                     let mut label = s.label;
@@ -1526,15 +1621,20 @@ fn render_with(
             block_p.push(noise_rng.below(2) as u8);
             block_label.push(LabelTable::NOISE);
         }
+        // Sorted by (t, y, x, p, index): y, x and p packed in one word, so the sort
+        // compares keys held in place instead of gathering five arrays.
         order.clear();
-        order.extend(0..block_t.len() as u32);
-        order.sort_unstable_by_key(|&i| {
-            let i = i as usize;
-            (block_t[i], block_y[i], block_x[i], block_p[i], i)
-        });
+        order.extend((0..block_t.len()).map(|i| {
+            (
+                block_t[i],
+                event_key_yxp(block_y[i], block_x[i], block_p[i]),
+                i as u32,
+            )
+        }));
+        order.sort_unstable();
         columns.clear();
         labels.clear();
-        for &i in &order {
+        for &(_, _, i) in &order {
             let i = i as usize;
             columns.push(block_t[i], block_x[i], block_y[i], block_p[i]);
             let label = label_table.get(block_label[i]);
@@ -1544,6 +1644,12 @@ fn render_with(
         sink.write_block(&columns, &labels)?;
     }
     Ok(stats)
+}
+
+/// (y, x, p) in one word that orders as the tuple.
+#[inline]
+fn event_key_yxp(y: u16, x: u16, p: u8) -> u64 {
+    (u64::from(y) << 24) | (u64::from(x) << 8) | u64::from(p)
 }
 
 /// The contrast model at one pixel for the step from `t0` (µs): the crossings of its
@@ -1657,6 +1763,69 @@ mod tests {
             assert_eq!(changed.events, full.events);
             assert_eq!(changed.labels, full.labels);
         }
+    }
+
+    /// The one-pass capsule rows are the two single-radius rows, bit for bit (so the
+    /// marked pixels are those of the row-by-row formulas), over random segments (long,
+    /// short, vertical, horizontal, degenerate) and rows through and beyond them.
+    #[test]
+    fn capsule_rows_match_single_rows() {
+        let mut rng = SimRng::new(7);
+        let bits = |r: Option<(f64, f64)>| r.map(|(lo, hi)| (lo.to_bits(), hi.to_bits()));
+        let mut both = 0;
+        for case in 0..20_000 {
+            let a = Point2::new(rng.uniform(-50.0, 1330.0), rng.uniform(-50.0, 770.0));
+            let ab = match case % 4 {
+                0 => Vector2::new(rng.uniform(-40.0, 40.0), rng.uniform(-300.0, 300.0)),
+                1 => Vector2::new(0.0, rng.uniform(-300.0, 300.0)),
+                2 => Vector2::new(rng.uniform(-300.0, 300.0), 0.0),
+                _ => Vector2::new(rng.uniform(-1e-3, 1e-3), 0.0),
+            };
+            let r_eff = rng.uniform(0.5, 6.0);
+            let (outer, inner) = (r_eff + 0.5 + REGION_SLACK_PX, r_eff - 0.5 - REGION_SLACK_PX);
+            let y = (a.y + rng.uniform(-320.0, 320.0)).round();
+            let (o, i) = capsule_rows(a, ab, outer, inner, y);
+            assert_eq!(
+                bits(o),
+                bits(capsule_row(a, ab, outer, y)),
+                "outer, case {case}"
+            );
+            let single_inner = (inner > 0.0)
+                .then(|| capsule_row(a, ab, inner, y))
+                .flatten();
+            assert_eq!(bits(i), bits(single_inner), "inner, case {case}");
+            both += usize::from(o.is_some() && i.is_some());
+        }
+        assert!(both > 1000, "rows through the capsules: {both}");
+    }
+
+    /// The packed sort key orders a block as the (t, y, x, p, index) tuple does.
+    #[test]
+    fn packed_event_key_orders_as_tuple() {
+        let mut rng = SimRng::new(11);
+        let events: Vec<(i64, u16, u16, u8)> = (0..5_000)
+            .map(|_| {
+                (
+                    rng.below(40) as i64,
+                    rng.below(720) as u16,
+                    rng.below(1280) as u16,
+                    rng.below(2) as u8,
+                )
+            })
+            .collect();
+        let mut tuple: Vec<u32> = (0..events.len() as u32).collect();
+        tuple.sort_unstable_by_key(|&i| {
+            let (t, y, x, p) = events[i as usize];
+            (t, y, x, p, i)
+        });
+        let mut packed: Vec<(i64, u64, u32)> = events
+            .iter()
+            .enumerate()
+            .map(|(i, &(t, y, x, p))| (t, event_key_yxp(y, x, p), i as u32))
+            .collect();
+        packed.sort_unstable();
+        let packed: Vec<u32> = packed.into_iter().map(|(_, _, i)| i).collect();
+        assert_eq!(tuple, packed);
     }
 
     #[test]
