@@ -293,7 +293,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[test]
 fn synthetic_scene_is_tracked_within_the_acceptance_figures() {
     let truths = scene();
-    let end_ns = 8000 * MS;
+    // Insects for 8 s, then 7 s more of (empty) input: a trajectory closes a 5 s gap
+    // after its last point.
+    let end_ns = 15_000 * MS;
     let pts = points(&truths, 7, 8.0);
     let (published, markers) = run_node(TrackerConfig::default(), &messages(&pts, 50, end_ns));
     let trajectories: Vec<Trajectory> = published.iter().map(|(_, t)| t.clone()).collect();
@@ -373,7 +375,7 @@ fn the_span_size_changes_nothing_so_no_trajectory_is_cut_at_a_border() {
 
 #[test]
 fn a_silence_longer_than_the_gap_closes_the_trajectory() {
-    // The sitter, silent 1 s: one trajectory with the default 2 s gap, two with 0.5 s.
+    // The sitter, silent 1 s: one trajectory with the default 5 s gap, two with 0.5 s.
     let truths = vec![Truth {
         start_s: 5.5,
         end_s: 7.6,
@@ -435,4 +437,56 @@ fn memory_stays_flat_over_a_long_recording() {
     let early = peaks[1..7].iter().max().unwrap();
     let late = peaks[16..].iter().max().unwrap();
     assert!(late <= early, "held items per repetition: {peaks:?}");
+}
+
+/// Flies in at 0.5 m/s, lands at (0.1, 0.2, 0.9) at t = 2 s, sits 3 s (longer than the
+/// old 2 s gap, within the 0.5-5 s that insects stay at a flower), takes off at 1.5 m/s.
+fn lander(t: f64) -> [f64; 3] {
+    let s = if t < 2.0 {
+        0.5 * (t - 2.0)
+    } else if t < 5.0 {
+        0.0
+    } else {
+        1.5 * (t - 5.0)
+    };
+    [0.1 + 0.8 * s, 0.2 - 0.6 * s, 0.9]
+}
+
+#[test]
+fn a_long_landing_with_an_unseen_takeoff_stays_one_trajectory_at_its_place() {
+    // Silent from the landing until 40 ms into the take-off: the depth points resume
+    // 6 cm from the place where it sat (as at the simulator's flowers).
+    let truth = Truth {
+        start_s: 1.0,
+        end_s: 5.6,
+        silent: Some((2.0, 5.04)),
+        path: lander,
+    };
+    let pts = points(std::slice::from_ref(&truth), 13, 6.0);
+    let (published, _) = run_node(TrackerConfig::default(), &messages(&pts, 50, 6000 * MS));
+    let trajectories: Vec<Trajectory> = published.into_iter().map(|(_, t)| t).collect();
+    assert_eq!(
+        trajectories.len(),
+        1,
+        "{:?}",
+        trajectories
+            .iter()
+            .map(|t| (t.start_ns, t.end_ns, t.raw_point_count))
+            .collect::<Vec<_>>()
+    );
+    let (_, coverage, errors) = best_match(&truth, &trajectories);
+    // The whole stay is covered within the match radius (the curve holds the landing
+    // place instead of drifting 6 cm towards where the take-off was first seen).
+    assert!(coverage >= COVERAGE, "coverage {coverage:.2}");
+    let m = median(errors);
+    assert!(m <= MEDIAN_ERROR_M, "median error {m} m");
+    // While it sits, the curve is at the landing place. 1 cm: the end of the approach is
+    // smoothed on its own (a few mm of filter bias) and observed with 0.25 px of
+    // disparity noise (about 2 mm in depth at 0.9 m), far below the 3 cm match radius.
+    const SITTING_TOLERANCE_M: f64 = 0.01;
+    for t_ns in (2100..4900).step_by(100).map(|ms| ms * MS) {
+        let p = position_at(&trajectories[0], t_ns).unwrap();
+        let e = distance(p, lander(t_ns as f64 * 1e-9));
+        assert!(e < SITTING_TOLERANCE_M, "{e} m at {t_ns} ns");
+    }
 }

@@ -7,7 +7,7 @@
     time_scale_mod_per_ms: 1.0
     cube_edge_mod: 3.0
     link_distance_mod: 12.0
-    gap_ms: 2000.0
+    gap_ms: 5000.0
     rejoin_radius_mod: 30.0
     max_trajectory_s: 600.0
     split_min_slices: 5

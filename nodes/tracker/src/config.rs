@@ -14,6 +14,34 @@ use beeline_runtime::RuntimeError;
 /// position, only how densely a still insect is written.
 pub const MAX_CURVE_INTERVAL_MS: f64 = 20.0;
 
+/// A pause between two samples longer than this (ms) ... An insect in flight gives a
+/// sample every time slice (3 ms); 40 ms without one is two curve intervals, so holding the
+/// position changes the curve only where it had points to change.
+pub const REST_MIN_MS: f64 = 40.0;
+/// ... over which the insect moved slower than this on average (m/s) is a rest (landed,
+/// or hovering too still to make events): 0.2 m/s is under the slowest cruise (0.5 m/s)
+/// and above the sway of a flower it sits on (about 0.1 m/s). The curve then holds where
+/// the landing ended instead of drifting in a straight line to where the take-off was
+/// first seen, which is often 5-7 cm away (the camera sees the insect only once it moves
+/// fast enough, by then it has flown off).
+pub const REST_SPEED_M_S: f64 = 0.2;
+/// The curve leaves the rest position this long (ms) before the first sample after the
+/// rest: the take-off the camera did not see (about one curve interval).
+pub const REST_RELEASE_MS: f64 = 20.0;
+
+/// How long (ms) an insect may move unseen at the end of a landing or the start of a
+/// take-off: it is seen only while it moves fast enough for the segmentation, so the last
+/// point before a stop at a flower and the first after it can lie several cm from where
+/// it sat (measured 30-40 ms and 4-7 cm on `beeline sim --preset small`, seeds 1-5);
+/// 50 ms covers that with a margin. A quiet track continues a later one when the two,
+/// run on along their end / first velocities for up to this long, come within
+/// `rejoin_radius_mod`.
+pub const UNSEEN_MOTION_MS: f64 = 50.0;
+/// The end and first velocities are clamped to this (mod units per ms) there:
+/// 3 m/s, a fast insect, is 4.3 mod/ms at 0.5 m (the near end of the working range) and
+/// less farther away.
+pub const UNSEEN_MAX_SPEED_MOD_PER_MS: f64 = 5.0;
+
 /// A trajectory that stays within 8 cm of its median position (95 % of its samples) ...
 /// (m). An insect comes and goes: between flowers it travels tens of centimetres in view;
 /// a plant part that the segmentation mistakes for an insect sways in place (strong
@@ -43,7 +71,7 @@ impl Default for TrackerConfig {
                 time_scale_mod_per_ms: 1.0,
                 cube_edge_mod: 3.0,
                 link_distance_mod: 12.0,
-                gap_ms: 2000.0,
+                gap_ms: 5000.0,
                 rejoin_radius_mod: 30.0,
                 max_trajectory_s: 600.0,
                 split_min_slices: 5,
@@ -54,6 +82,8 @@ impl Default for TrackerConfig {
                 min_duration_ms: 100.0,
                 still_extent_m: STILL_EXTENT_M,
                 still_min_points_per_s: STILL_MIN_POINTS_PER_S,
+                unseen_motion_ms: UNSEEN_MOTION_MS,
+                unseen_max_speed_mod_per_ms: UNSEEN_MAX_SPEED_MOD_PER_MS,
             },
             curve: CurveParams {
                 median_window: 5,
@@ -62,6 +92,9 @@ impl Default for TrackerConfig {
                 savgol_order: 2,
                 spacing_m: 0.005,
                 max_interval_ms: MAX_CURVE_INTERVAL_MS,
+                rest_min_ms: REST_MIN_MS,
+                rest_speed_m_s: REST_SPEED_M_S,
+                rest_release_ms: REST_RELEASE_MS,
             },
             line_width_m: 0.003,
         }
@@ -143,6 +176,8 @@ impl TrackerConfig {
                 .f64_in("min_duration_ms", d.segment.min_duration_ms, 0.0..=3_600_000.0)?,
             still_extent_m: d.segment.still_extent_m,
             still_min_points_per_s: d.segment.still_min_points_per_s,
+            unseen_motion_ms: d.segment.unseen_motion_ms,
+            unseen_max_speed_mod_per_ms: d.segment.unseen_max_speed_mod_per_ms,
         };
         let curve = CurveParams {
             median_window: p
@@ -165,6 +200,9 @@ impl TrackerConfig {
                 0.000_01..=10.0,
             )?,
             max_interval_ms: d.curve.max_interval_ms,
+            rest_min_ms: d.curve.rest_min_ms,
+            rest_speed_m_s: d.curve.rest_speed_m_s,
+            rest_release_ms: d.curve.rest_release_ms,
         };
         let line_width_m = p.doc("Width of the MarkerArray line strips.").f64_in(
             "line_width_m",

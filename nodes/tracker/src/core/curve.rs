@@ -49,6 +49,14 @@ pub struct CurveParams {
     /// Longest event time between resampled points (ms): a point is inserted earlier
     /// where the curve moves less than `spacing_m` in this time.
     pub max_interval_ms: f64,
+    /// A pause between two samples longer than this (ms) ...
+    pub rest_min_ms: f64,
+    /// ... across which the insect moved slower than this on average (m/s) is a rest: the
+    /// runs on either side are smoothed apart and the curve stays where the first ended ...
+    pub rest_speed_m_s: f64,
+    /// ... until this long (ms) before the first sample after it (the take-off, which
+    /// the camera sees only once the insect moves fast enough).
+    pub rest_release_ms: f64,
 }
 
 /// The curve stage with its precomputed Savitzky–Golay weights.
@@ -79,6 +87,59 @@ impl CurveSmoother {
         Ok(CurveSmoother { params, savgol })
     }
 
+    /// Where the samples pause at rest (see [`CurveParams::rest_min_ms`]): the index of
+    /// each sample that follows a rest.
+    fn rest_starts(&self, samples: &[Sample]) -> Vec<usize> {
+        let min_ns = self.params.rest_min_ms * 1e6;
+        (1..samples.len())
+            .filter(|&i| {
+                let (a, b) = (&samples[i - 1], &samples[i]);
+                let dt_ns = (b.t_ns - a.t_ns) as f64;
+                dt_ns > min_ns
+                    && distance(&a.position_m, &b.position_m)
+                        < self.params.rest_speed_m_s * dt_ns * 1e-9
+            })
+            .collect()
+    }
+
+    /// The knots of the curve: the smoothed samples, each run between rests smoothed on
+    /// its own (a filter window across a rest would mix the approach and the take-off),
+    /// and at each rest two more knots, `rest_release_ms` after the landing's last sample
+    /// and before the take-off's first, at the place where the insect sat
+    /// ([`rest_place`]). Times in ns.
+    fn knots(&self, samples: &[Sample]) -> (Vec<f64>, Vec<[f64; 3]>) {
+        let mut bounds = self.rest_starts(samples);
+        bounds.push(samples.len());
+        let release_ns = self.params.rest_release_ms * 1e6;
+        let (mut times, mut positions): (Vec<f64>, Vec<[f64; 3]>) = (Vec::new(), Vec::new());
+        let mut start = 0;
+        let mut previous_run = 0..0;
+        for end in bounds {
+            let run = &samples[start..end];
+            let smoothed = self.smooth(run);
+            let run_times: Vec<f64> = run.iter().map(|s| s.t_ns as f64).collect();
+            if let (Some(&t_a), Some(&t_b)) = (times.last(), run_times.first()) {
+                if t_b - t_a > 2.0 * release_ns {
+                    let (a_times, a_positions) = (
+                        &times[previous_run.clone()],
+                        &positions[previous_run.clone()],
+                    );
+                    let (end_at, end_v) = end_velocity(a_times, a_positions);
+                    let (start_at, start_v) = start_velocity(&run_times, &smoothed);
+                    let sat = rest_place(&end_at, &end_v, &start_at, &start_v);
+                    times.extend([t_a + release_ns, t_b - release_ns]);
+                    positions.extend([sat, sat]);
+                }
+            }
+            let first = times.len();
+            times.extend(run_times);
+            positions.extend(smoothed);
+            previous_run = first..times.len();
+            start = end;
+        }
+        (times, positions)
+    }
+
     /// The smoothed positions of `samples` (same length and times).
     pub fn smooth(&self, samples: &[Sample]) -> Vec<[f64; 3]> {
         let mut axes: [Vec<f64>; 3] = Default::default();
@@ -98,7 +159,7 @@ impl CurveSmoother {
     /// sample to the last (the last point closes the curve even when it is nearer than
     /// that to the one before).
     pub fn curve(&self, samples: &[Sample]) -> Vec<CurvePoint> {
-        let smoothed = self.smooth(samples);
+        let (times, smoothed) = self.knots(samples);
         let Some(first) = smoothed.first() else {
             return Vec::new();
         };
@@ -112,16 +173,15 @@ impl CurveSmoother {
         let curvature = sample_curvature(&smoothed, self.params.savgol_window / 2);
         let spacing = self.params.spacing_m;
         let interval_ns = self.params.max_interval_ms * 1e6;
-        let t_end = samples[samples.len() - 1].t_ns as f64;
-        let mut points: Vec<Resampled> = vec![(0.0, samples[0].t_ns as f64, *first, curvature[0])];
+        let t_end = times[times.len() - 1];
+        let mut points: Vec<Resampled> = vec![(0.0, times[0], *first, curvature[0])];
         // The next point is due at this arc length (a fixed grid, so that the spacing
         // stays uniform along flights) or this time, whichever the polyline reaches first.
         let mut k = 1u64;
-        let mut t_due = samples[0].t_ns as f64 + interval_ns;
+        let mut t_due = times[0] + interval_ns;
         for segment in 0..smoothed.len().saturating_sub(1) {
             let (s0, s1) = (arc[segment], arc[segment + 1]);
-            let t0 = samples[segment].t_ns as f64;
-            let t1 = samples[segment + 1].t_ns as f64;
+            let (t0, t1) = (times[segment], times[segment + 1]);
             let (a, b) = (&smoothed[segment], &smoothed[segment + 1]);
             loop {
                 let s_due = k as f64 * spacing;
@@ -163,6 +223,79 @@ impl CurveSmoother {
         }
         derivatives(&points)
     }
+}
+
+/// How long an insect may move unseen before and after a rest (ms), as the tracker's
+/// `UNSEEN_MOTION_MS` (config.rs) ...
+const UNSEEN_MOTION_MS: f64 = crate::config::UNSEEN_MOTION_MS;
+/// ... at most this fast (m per ms): 3 m/s, a fast insect.
+const UNSEEN_MAX_SPEED_M_PER_MS: f64 = 0.003;
+/// The span over which the velocity at a run's end is measured (ns): several 3 ms
+/// samples, short enough for a landing's deceleration.
+const END_VELOCITY_NS: f64 = 15e6;
+
+/// Where an insect sat between a landing that ended at `end` with `end_velocity` and a
+/// take-off first seen at `start` with `start_velocity` (m, m per ms): the end of a
+/// landing and the start of a take-off can go unseen (the insect is seen while it moves
+/// fast enough), so one of the two seen ends is where it sat, and the other lies on the
+/// unseen path from there. The end that the other one's path (run on from the landing,
+/// back from the take-off, up to `UNSEEN_MOTION_MS` at up to `UNSEEN_MAX_SPEED_M_PER_MS`)
+/// passes nearer is taken.
+fn rest_place(
+    end: &[f64; 3],
+    end_velocity: &[f64; 3],
+    start: &[f64; 3],
+    start_velocity: &[f64; 3],
+) -> [f64; 3] {
+    let clamp = |v: &[f64; 3]| crate::core::clamped(v, UNSEEN_MAX_SPEED_M_PER_MS);
+    let backwards = clamp(end_velocity).map(|c| -c);
+    let (end_off_takeoff, _) =
+        crate::core::distance2_to_path(end, start, &clamp(start_velocity), UNSEEN_MOTION_MS);
+    let (start_off_landing, _) =
+        crate::core::distance2_to_path(start, end, &backwards, UNSEEN_MOTION_MS);
+    if end_off_takeoff <= start_off_landing {
+        *end
+    } else {
+        *start
+    }
+}
+
+/// Position and velocity (m per ms) at the last knot of a run.
+fn end_velocity(times: &[f64], positions: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let (Some(&t1), Some(&p1)) = (times.last(), positions.last()) else {
+        return ([0.0; 3], [0.0; 3]);
+    };
+    let i = times
+        .iter()
+        .rposition(|&t| t1 - t >= END_VELOCITY_NS)
+        .unwrap_or(0);
+    velocity_between(times[i], &positions[i], t1, &p1, p1)
+}
+
+/// Position and velocity (m per ms) at the first knot of a run.
+fn start_velocity(times: &[f64], positions: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let (Some(&t0), Some(&p0)) = (times.first(), positions.first()) else {
+        return ([0.0; 3], [0.0; 3]);
+    };
+    let i = times
+        .iter()
+        .position(|&t| t - t0 >= END_VELOCITY_NS)
+        .unwrap_or(times.len() - 1);
+    velocity_between(t0, &p0, times[i], &positions[i], p0)
+}
+
+fn velocity_between(
+    t0: f64,
+    p0: &[f64; 3],
+    t1: f64,
+    p1: &[f64; 3],
+    at: [f64; 3],
+) -> ([f64; 3], [f64; 3]) {
+    let dt_ms = (t1 - t0) * 1e-6;
+    if dt_ms <= 0.0 {
+        return (at, [0.0; 3]);
+    }
+    (at, [0, 1, 2].map(|k| (p1[k] - p0[k]) / dt_ms))
 }
 
 /// A resampled point: arc length (m), time (ns), position (m), curvature (1/m).
@@ -242,8 +375,126 @@ mod tests {
             savgol_order: 2,
             spacing_m,
             max_interval_ms: 20.0,
+            rest_min_ms: 40.0,
+            rest_speed_m_s: 0.2,
+            rest_release_ms: 20.0,
         })
         .unwrap()
+    }
+
+    /// 0.3 s decelerating to a stop at `rest`, `silence_s` without samples, then a
+    /// take-off first seen `first_seen_m` away, moving on at 1.5 m/s (one sample per 3 ms).
+    fn landing(rest: [f64; 3], silence_s: f64, first_seen_m: f64) -> Vec<Sample> {
+        let step_ns = 3_000_000i64;
+        let mut samples = Vec::new();
+        // Approach along x: x(t) = rest - 0.5 a (T - t)^2 with T = 0.3 s, 1.5 m/s at t = 0.
+        let (approach_s, a) = (0.3, 1.5 / 0.3);
+        for i in 0..100 {
+            let t_s = i as f64 * 0.003;
+            let left = approach_s - t_s;
+            samples.push(Sample {
+                t_ns: i * step_ns,
+                position_m: [rest[0] - 0.5 * a * left * left, rest[1], rest[2]],
+            });
+        }
+        let t0_ns = 100 * step_ns + (silence_s * 1e9) as i64;
+        for i in 0..100 {
+            let t_s = i as f64 * 0.003;
+            samples.push(Sample {
+                t_ns: t0_ns + i * step_ns,
+                position_m: [rest[0], rest[1] + first_seen_m + 1.5 * t_s, rest[2]],
+            });
+        }
+        samples
+    }
+
+    #[test]
+    fn an_unseen_landing_rests_where_the_takeoff_began() {
+        // The approach at 1 m/s along x is seen until 4 cm short of the flower (the last
+        // of it too slow for the camera), the insect sits 1 s, then takes off from the
+        // flower along y, seen from the start.
+        let rest = [0.2, 0.0, 1.0];
+        let step_ns = 3_000_000i64;
+        let mut samples: Vec<Sample> = (0..100)
+            .map(|i| Sample {
+                t_ns: i * step_ns,
+                position_m: [rest[0] - 0.04 - 0.003 * (99 - i) as f64, 0.0, 1.0],
+            })
+            .collect();
+        let t0_ns = 100 * step_ns + 1_000_000_000;
+        samples.extend((0..100).map(|i| Sample {
+            t_ns: t0_ns + i * step_ns,
+            position_m: [rest[0], 0.0045 * i as f64, 1.0],
+        }));
+        let curve = smoother(0.005).curve(&samples);
+        // The take-off's first samples, smoothed on their own: a few mm at most.
+        const REST_TOLERANCE_M: f64 = 0.005;
+        let sitting: Vec<&CurvePoint> = curve
+            .iter()
+            .filter(|p| p.t_ns > 340_000_000 && p.t_ns < t0_ns - 20_000_000)
+            .collect();
+        assert!(
+            sitting.len() >= 40,
+            "{} points while sitting",
+            sitting.len()
+        );
+        for p in sitting {
+            assert!(distance(&p.position_m, &rest) < REST_TOLERANCE_M, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn a_rest_holds_where_the_landing_ended() {
+        let rest = [0.2, 0.0, 1.0];
+        // The take-off is first seen 6 cm away (as measured on the simulator's flowers).
+        let samples = landing(rest, 1.0, 0.06);
+        let curve = smoother(0.005).curve(&samples);
+        // While it sits (from 30 ms after landing, past the smoothing's end window, to
+        // the release before the take-off) the curve stays at the rest position: the end of
+        // a run smoothed on its own is biased by under 2 mm for this deceleration, far
+        // below the 3 cm a trajectory is matched within.
+        const REST_TOLERANCE_M: f64 = 0.002;
+        let (landed_ns, takeoff_ns) = (330_000_000, 300_000_000 + 1_000_000_000 - 20_000_000);
+        let sitting: Vec<&CurvePoint> = curve
+            .iter()
+            .filter(|p| p.t_ns > landed_ns && p.t_ns < takeoff_ns)
+            .collect();
+        assert!(
+            sitting.len() >= 40,
+            "{} points while sitting",
+            sitting.len()
+        );
+        for p in sitting {
+            assert!(distance(&p.position_m, &rest) < REST_TOLERANCE_M, "{p:?}");
+        }
+        // A gap crossed at flight speed (a lost stretch of a flight) is not a rest: the
+        // curve goes straight through it. 0.1 s at 1 m/s: the middle of the gap lies on
+        // the chord between the samples either side, up to the smoothing near its ends.
+        let mut flight: Vec<Sample> = (0..200)
+            .map(|i| Sample {
+                t_ns: i * 3_000_000 + if i >= 100 { 100_000_000 } else { 0 },
+                position_m: [
+                    (i * 3) as f64 * 1e-3 + if i >= 100 { 0.1 } else { 0.0 },
+                    0.0,
+                    1.0,
+                ],
+            })
+            .collect();
+        flight.sort_by_key(|s| s.t_ns);
+        let curve = smoother(0.005).curve(&flight);
+        let middle_ns = 300_000_000 + 50_000_000;
+        let mid = curve
+            .iter()
+            .min_by_key(|p| (p.t_ns - middle_ns).abs())
+            .unwrap();
+        // 1 m/s: x = t. The filter windows count samples, so near the gap they mix
+        // samples 0.1 m apart and move the chord's ends by a few mm; 1 cm allows that and
+        // still fails a hold (5 cm off in the middle of the gap).
+        const CHORD_TOLERANCE_M: f64 = 0.01;
+        assert!(
+            (mid.position_m[0] - mid.t_ns as f64 * 1e-9).abs() < CHORD_TOLERANCE_M,
+            "{mid:?}"
+        );
     }
 
     #[test]

@@ -40,6 +40,105 @@ pub struct Tracker {
     next_id: u32,
     gap_ns: i64,
     rejoin_radius_mod: f64,
+    unseen_motion_ms: f64,
+    unseen_max_speed_mod_per_ms: f64,
+}
+
+/// Steps along the landing's extrapolated path in [`unseen_gap_distance2`].
+const LOOKBACK_STEPS: usize = 25;
+
+/// `velocity` (mod units per ms) clamped to `max_speed`.
+pub(crate) fn clamped(velocity: &[f64; 3], max_speed: f64) -> [f64; 3] {
+    let speed = velocity.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let scale = if speed > max_speed {
+        max_speed / speed
+    } else {
+        1.0
+    };
+    velocity.map(|c| c * scale)
+}
+
+/// Squared distance from `at` to the segment `start − v·τ`, τ in [0, `lookback_ms`], and
+/// the segment's point nearest to it.
+pub(crate) fn distance2_to_path(
+    at: &[f64; 3],
+    start: &[f64; 3],
+    v: &[f64; 3],
+    lookback_ms: f64,
+) -> (f64, [f64; 3]) {
+    let vv: f64 = v.iter().map(|c| c * c).sum();
+    let tau = if vv > 0.0 {
+        let dot: f64 = (0..3).map(|k| v[k] * (start[k] - at[k])).sum();
+        (dot / vv).clamp(0.0, lookback_ms)
+    } else {
+        0.0
+    };
+    let on_path = [0, 1, 2].map(|k| start[k] - v[k] * tau);
+    let d2 = (0..3).map(|k| (on_path[k] - at[k]).powi(2)).sum();
+    (d2, on_path)
+}
+
+/// Squared distance (any length unit) between the paths of an unseen landing and
+/// take-off: the end of the first run (`end`, `end_velocity`) on along its last velocity
+/// and the start of the second (`start`, `start_velocity`) back along its first velocity,
+/// each for up to `lookback_ms` (an insect slowing down to land, and one taking off, are
+/// seen only while they move fast enough; velocities per ms, clamped to `max_speed`); the
+/// nearest approach, the landing's path sampled in `LOOKBACK_STEPS` steps.
+pub fn unseen_gap_distance2(
+    end: &[f64; 3],
+    end_velocity: &[f64; 3],
+    start: &[f64; 3],
+    start_velocity: &[f64; 3],
+    max_speed: f64,
+    lookback_ms: f64,
+) -> f64 {
+    let (ve, vs) = (
+        clamped(end_velocity, max_speed),
+        clamped(start_velocity, max_speed),
+    );
+    (0..=LOOKBACK_STEPS)
+        .map(|i| {
+            let tau = lookback_ms * i as f64 / LOOKBACK_STEPS as f64;
+            let at = [0, 1, 2].map(|k| end[k] + ve[k] * tau);
+            distance2_to_path(&at, start, &vs, lookback_ms).0
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unseen_landing_and_takeoff_paths_meet_where_the_insect_sat() {
+        // Sat at the origin; the landing was last seen 4 cm before it at 1 mm/ms (1 m/s),
+        // the take-off first seen 6 cm after it at 1.5 mm/ms: 50 ms reach 5 and 7.5 cm.
+        let (end, ve) = ([-0.04, 0.0, 0.0], [0.001, 0.0, 0.0]);
+        let (start, vs) = ([0.0, 0.06, 0.0], [0.0, 0.0015, 0.0]);
+        // Both paths pass the origin: distance 0 up to the 25 sampling steps of the
+        // landing's path (2 mm each here).
+        const STEP_TOLERANCE_M: f64 = 0.002;
+        let d = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 50.0).sqrt();
+        assert!(d < STEP_TOLERANCE_M, "{d}");
+        // The ends themselves are 7.2 cm apart; 20 ms of lookback leaves the paths
+        // 2 cm and 3 cm short of the origin, 3.6 cm apart.
+        let d20 = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 20.0).sqrt();
+        assert!((d20 - 0.036).abs() < STEP_TOLERANCE_M, "{d20}");
+        // A velocity above the clamp reaches no farther than the clamp allows: at
+        // 0.5 mm/ms for 50 ms the landing reaches x = -1.5 cm and a take-off along x first
+        // seen at x = 6 cm reaches back to 3.5 cm, 5 cm apart (unclamped, the landing's
+        // 100 mm/ms would run through the take-off's path).
+        let fast = unseen_gap_distance2(
+            &end,
+            &[0.1, 0.0, 0.0],
+            &[0.06, 0.0, 0.0],
+            &[0.0005, 0.0, 0.0],
+            0.0005,
+            50.0,
+        )
+        .sqrt();
+        assert!((fast - 0.05).abs() < STEP_TOLERANCE_M, "{fast}");
+    }
 }
 
 impl Tracker {
@@ -48,6 +147,8 @@ impl Tracker {
         Ok(Tracker {
             gap_ns: (segment.gap_ms * 1e6).round() as i64,
             rejoin_radius_mod: segment.rejoin_radius_mod,
+            unseen_motion_ms: segment.unseen_motion_ms,
+            unseen_max_speed_mod_per_ms: segment.unseen_max_speed_mod_per_ms,
             segmenter: Segmenter::new(segment),
             smoother: CurveSmoother::new(curve)?,
             pending: Vec::new(),
@@ -92,7 +193,12 @@ impl Tracker {
         let radius2 = self.rejoin_radius_mod.powi(2);
         loop {
             let segmenter = &self.segmenter;
-            let (gap_ns, radius_mod) = (self.gap_ns, self.rejoin_radius_mod);
+            // The lookback reaches at most this much farther than the radius.
+            let (gap_ns, radius_mod) = (
+                self.gap_ns,
+                self.rejoin_radius_mod
+                    + 2.0 * self.unseen_max_speed_mod_per_ms * self.unseen_motion_ms,
+            );
             let complete = |t: &RawTrack| {
                 all || !segmenter.may_start_within(
                     t.end_ns,
@@ -107,12 +213,23 @@ impl Tracker {
             let Some(i) = next else {
                 break;
             };
-            let (end_ns, last_mod) = (self.pending[i].0.end_ns, self.pending[i].0.last_mod);
+            let (end_ns, last_mod, end_velocity) = (
+                self.pending[i].0.end_ns,
+                self.pending[i].0.last_mod,
+                self.pending[i].0.end_velocity_mod_per_ms,
+            );
             let best = (0..self.pending.len())
                 .filter_map(|j| {
                     let t = &self.pending[j].0;
                     let gap = t.start_ns - end_ns;
-                    let d2: f64 = (0..3).map(|k| (t.first_mod[k] - last_mod[k]).powi(2)).sum();
+                    let d2 = unseen_gap_distance2(
+                        &last_mod,
+                        &end_velocity,
+                        &t.first_mod,
+                        &t.start_velocity_mod_per_ms,
+                        self.unseen_max_speed_mod_per_ms,
+                        self.unseen_motion_ms,
+                    );
                     let new_cluster = t.cluster_start_ns > end_ns;
                     (j != i && new_cluster && gap > 0 && gap <= self.gap_ns && d2 <= radius2)
                         .then_some((d2, t.start_ns, j))
@@ -126,6 +243,7 @@ impl Tracker {
                     track.end_ns = later.end_ns;
                     track.raw_point_count += later.raw_point_count;
                     track.last_mod = later.last_mod;
+                    track.end_velocity_mod_per_ms = later.end_velocity_mod_per_ms;
                     track.samples.extend(later.samples);
                 }
                 None => self.pending[i].1 = true,

@@ -60,6 +60,14 @@ pub struct SegmentParams {
     /// ... and that gathered fewer points than this per second of its duration is
     /// clutter (a flickering or swaying spot of the scene), not an insect: dropped.
     pub still_min_points_per_s: f64,
+    /// A track that begins after another went quiet continues it if the two, run on
+    /// along their end / first velocities for up to this long (ms), come within
+    /// `rejoin_radius_mod` (the end of a landing and the start of a take-off are not
+    /// seen: an insect is seen while it moves fast enough).
+    pub unseen_motion_ms: f64,
+    /// Those velocities are taken as at most this fast (mod units per ms), which bounds
+    /// how far the paths reach.
+    pub unseen_max_speed_mod_per_ms: f64,
 }
 
 /// Counters of what the segmentation dropped.

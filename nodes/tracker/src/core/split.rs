@@ -29,6 +29,38 @@ pub struct RawTrack {
     pub first_mod: [f64; 3],
     /// See `first_mod`.
     pub last_mod: [f64; 3],
+    /// Velocity over its first `START_VELOCITY_MS` (mod units per ms; zero for a single
+    /// sample).
+    pub start_velocity_mod_per_ms: [f64; 3],
+    /// Velocity over its last `START_VELOCITY_MS` (mod units per ms).
+    pub end_velocity_mod_per_ms: [f64; 3],
+}
+
+/// The span over which a track's first velocity is measured (ms): several 3 ms slices, so
+/// a cube's jitter of the slice centroids averages out, short enough for an accelerating
+/// take-off.
+const START_VELOCITY_MS: f64 = 15.0;
+
+/// Velocity between the first blob of `blobs` (in time order, or reversed) and the first
+/// one `START_VELOCITY_MS` from it (or the last), mod units per ms of the direction the
+/// blobs run in.
+fn velocity<'a>(mut blobs: impl Iterator<Item = &'a Blob> + Clone) -> [f64; 3] {
+    let Some(first) = blobs.next() else {
+        return [0.0; 3];
+    };
+    let t0 = first.mean_t_ns();
+    let later = blobs
+        .clone()
+        .find(|b| (b.mean_t_ns() - t0).abs() >= START_VELOCITY_MS * 1e6)
+        .or(blobs.last());
+    match later {
+        Some(b) if b.mean_t_ns() != t0 => {
+            let dt_ms = (b.mean_t_ns() - t0) * 1e-6;
+            let (m0, m1) = (first.mean_mod(), b.mean_mod());
+            [0, 1, 2].map(|k| (m1[k] - m0[k]) / dt_ms)
+        }
+        _ => [0.0; 3],
+    }
 }
 
 /// The points of one slice's connected cubes.
@@ -245,6 +277,8 @@ fn raw_track(blobs: &[Blob], cluster_start_ns: i64) -> RawTrack {
         samples: blobs.iter().map(Blob::sample).collect(),
         first_mod: blobs.first().map_or([0.0; 3], Blob::mean_mod),
         last_mod: blobs.last().map_or([0.0; 3], Blob::mean_mod),
+        start_velocity_mod_per_ms: velocity(blobs.iter()),
+        end_velocity_mod_per_ms: velocity(blobs.iter().rev()),
     }
 }
 
@@ -422,6 +456,8 @@ mod tests {
             cluster_start_ns: 0,
             first_mod: [0.0; 3],
             last_mod: [0.0; 3],
+            start_velocity_mod_per_ms: [0.0; 3],
+            end_velocity_mod_per_ms: [0.0; 3],
         }
     }
 
