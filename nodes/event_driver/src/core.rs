@@ -145,14 +145,20 @@ impl TimeSpan {
     }
 
     /// The span: (time of the first packet or event, time of the last), µs of the
-    /// sensor clock; `None` for a body without time.
-    pub fn finish(mut self) -> Option<(i64, i64)> {
-        if let SpanKind::Evt3(cutter) = &mut self.inner {
-            if let Ok(Some(last)) = cutter.finish() {
-                self.first_us = self.first_us.or(last.time_base_us);
-                self.last_us = last.end_time_us.or(self.last_us);
+    /// sensor clock; `None` for a body without time. A body that ends inside a word is
+    /// an error, as it is for the driver (and not a body "without time").
+    pub fn finish(mut self) -> Result<Option<(i64, i64)>, CodecError> {
+        match &mut self.inner {
+            SpanKind::Evt3(cutter) => {
+                if let Some(last) = cutter.finish()? {
+                    self.first_us = self.first_us.or(last.time_base_us);
+                    self.last_us = last.end_time_us.or(self.last_us);
+                }
+            }
+            SpanKind::Evt2(t) => {
+                t.decoder.finish()?;
             }
         }
-        Some((self.first_us?, self.last_us?))
+        Ok(self.first_us.zip(self.last_us))
     }
 }

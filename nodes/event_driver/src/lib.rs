@@ -48,7 +48,7 @@ pub fn raw_file_time_span_us(path: &std::path::Path) -> Result<Option<(i64, i64)
         }
         span.push(&chunk[..read]);
     }
-    Ok(span.finish())
+    span.finish().map_err(codec)
 }
 
 /// Registers the driver in `registry` as `event_driver`/`event_driver`.

@@ -173,7 +173,13 @@ impl Node for EventDriver {
         if self.done {
             return Ok(Production::Exhausted);
         }
-        let codec_error = |e: event_codec::CodecError| NodeError::new("undecodable RAW data", e);
+        let raw_file = &self.config.raw_file;
+        let codec_error = |e: event_codec::CodecError| {
+            NodeError::new(
+                "undecodable RAW data",
+                format!("{}: {e}", raw_file.display()),
+            )
+        };
         if !self.leftover.is_empty() {
             let leftover = std::mem::take(&mut self.leftover);
             self.packetizer

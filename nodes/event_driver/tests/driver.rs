@@ -245,3 +245,38 @@ fn time_span_of_the_real_samples() {
         .unwrap();
     assert!(first < last, "{first} {last}");
 }
+
+#[test]
+fn a_raw_file_cut_inside_a_word_is_an_error_for_the_span_and_the_driver_naming_the_file() {
+    // Found by the bad input campaign (tests/bad_input.rs): a body shorter than one span
+    // packet that ends in half a word was reported as "holds no event time".
+    for (name, word_bytes) in [("evt3_sample.raw", 2), ("evt2_sample.raw", 4)] {
+        let bytes = std::fs::read(sample(name)).unwrap();
+        let (_, body) = RawHeader::parse(&bytes).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let cut = dir.path().join(name);
+        // A few whole words and then one byte of the next.
+        std::fs::write(&cut, &bytes[..body + 64 * word_bytes + 1]).unwrap();
+        let error = event_driver::raw_file_time_span_us(&cut)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains(name) && error.contains("ends inside a word"),
+            "{error}"
+        );
+
+        let mut driver = EventDriver::from_node_config(&config(&cut, &[])).unwrap();
+        let mut out = Outbox::new();
+        let error = loop {
+            match driver.produce(&mut out) {
+                Ok(Production::More) => continue,
+                Ok(other) => panic!("{name}: the cut file ended with {other:?}"),
+                Err(e) => break e.to_string(),
+            }
+        };
+        assert!(
+            error.contains(name) && error.contains("ends inside a word"),
+            "{error}"
+        );
+    }
+}
