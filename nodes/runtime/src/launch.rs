@@ -640,7 +640,13 @@ impl<'w, 'a> Loader<'w, 'a> {
                     };
                     let amap = action_fields(file, &arg_at, a, &["name", "value"])?;
                     let name = self.required_string(amap, "name", &arg_at, scope, file)?;
-                    let value = self.required_string(amap, "value", &arg_at, scope, file)?;
+                    // An empty value is a value (ROS 2 launch passes it on): the pipeline
+                    // gives a camera include `raw: ""` when its events come from a bag.
+                    let value = self
+                        .optional_string(amap, "value", &arg_at, scope, file)?
+                        .ok_or_else(|| {
+                            field_error(file, &arg_at, "value", "missing (required)".to_owned())
+                        })?;
                     inner.vars.insert(name, value);
                 }
             }

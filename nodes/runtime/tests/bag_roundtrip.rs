@@ -437,3 +437,29 @@ fn paths_that_are_not_bags_give_errors_naming_them() {
     let err = BagWriter::create(&listed_missing, BagWriterOptions::default()).unwrap_err();
     assert!(matches!(err, RuntimeError::BagExists { .. }), "{err}");
 }
+
+#[test]
+fn a_corrupt_record_length_inside_a_chunk_is_an_error_not_a_panic() {
+    // fuzz/mcap_bag found this: a tiny bag (`beeline bag from-raw` of 3000 bytes of
+    // events) with a few bytes changed. The mcap crate's ChunkReader trusted a record
+    // length inside the chunk and panicked with a capacity overflow.
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/fuzz/mcap_bag_crash_b466fe8e.mcap");
+    let reader = match BagReader::open(&file) {
+        Ok(reader) => reader,
+        Err(e) => {
+            assert!(e.to_string().contains("mcap_bag_crash_b466fe8e"), "{e}");
+            return;
+        }
+    };
+    let mut failed = None;
+    for message in reader.messages() {
+        if let Err(e) = message {
+            failed = Some(e.to_string());
+        }
+    }
+    let reason = failed
+        .or_else(|| reader.warnings().first().map(ToString::to_string))
+        .expect("the damage is reported as an error or a warning");
+    assert!(reason.contains("mcap_bag_crash_b466fe8e"), "{reason}");
+}

@@ -146,8 +146,13 @@ pub struct BagFileInformation {
 /// Reads and checks `path` (a `metadata.yaml`).
 pub fn read_metadata_yaml(path: &Path) -> Result<BagFileInformation, RuntimeError> {
     let text = std::fs::read_to_string(path).map_err(|e| RuntimeError::io(path, e))?;
+    parse_metadata_yaml(&text, path)
+}
+
+/// Parses and checks the text of a `metadata.yaml`; `path` names it in errors.
+pub fn parse_metadata_yaml(text: &str, path: &Path) -> Result<BagFileInformation, RuntimeError> {
     let parsed: BagMetadataFile =
-        serde_yaml::from_str(&text).map_err(|e| RuntimeError::BagMetadata {
+        serde_yaml::from_str(text).map_err(|e| RuntimeError::BagMetadata {
             path: path.to_owned(),
             reason: e.to_string(),
         })?;

@@ -63,7 +63,7 @@ mod reader;
 mod summary;
 mod writer;
 
-pub use metadata::{METADATA_FILE_NAME, METADATA_VERSION};
+pub use metadata::{parse_metadata_yaml, BagFileInformation, METADATA_FILE_NAME, METADATA_VERSION};
 pub use qos::TopicQos;
 pub use reader::{BagMessage, BagMessages, BagReader, BagWarning, TopicInfo};
 pub use summary::{BagFileSummary, BagSummary, TopicSummary};

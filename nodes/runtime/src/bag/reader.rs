@@ -256,6 +256,57 @@ fn contents_from_summary(summary: &mcap::Summary) -> Option<FileContents> {
     Some(contents)
 }
 
+/// The records of a chunk, decompressed and parsed. For uncompressed and zstd chunks
+/// (what beeline and rosbag2 write) every length is checked against the bytes there are:
+/// the `mcap` crate's `ChunkReader` trusts a record length inside a chunk and panics
+/// (capacity overflow) on a corrupt one (found by fuzz/mcap_bag). Other compressions
+/// (lz4) still go through `ChunkReader`.
+fn chunk_records(
+    header: mcap::records::ChunkHeader,
+    data: &[u8],
+) -> Result<Vec<Record<'static>>, mcap::McapError> {
+    let size = header.uncompressed_size;
+    let content: std::borrow::Cow<'_, [u8]> = match header.compression.as_str() {
+        "" => std::borrow::Cow::Borrowed(data),
+        "zstd" => {
+            let mut out = Vec::new();
+            zstd::stream::read::Decoder::new(data)?
+                .take(size)
+                .read_to_end(&mut out)?;
+            std::borrow::Cow::Owned(out)
+        }
+        _ => {
+            return mcap::read::ChunkReader::new(header, data)?
+                .map(|r| r.map(Record::into_owned))
+                .collect()
+        }
+    };
+    if content.len() as u64 != size {
+        return Err(mcap::McapError::BadChunkLength {
+            header: size,
+            available: content.len() as u64,
+        });
+    }
+    let mut records = Vec::new();
+    let mut at = 0usize;
+    while at < content.len() {
+        let prefix_end = at + RECORD_PREFIX_LEN as usize;
+        let Some(prefix) = content.get(at..prefix_end) else {
+            return Err(mcap::McapError::UnexpectedEoc);
+        };
+        let mut length_bytes = [0u8; 8];
+        length_bytes.copy_from_slice(&prefix[1..]);
+        let end = usize::try_from(u64::from_le_bytes(length_bytes))
+            .ok()
+            .and_then(|l| prefix_end.checked_add(l))
+            .filter(|&end| end <= content.len())
+            .ok_or(mcap::McapError::UnexpectedEoc)?;
+        records.push(mcap::read::parse_record(prefix[0], &content[prefix_end..end])?.into_owned());
+        at = end;
+    }
+    Ok(records)
+}
+
 fn compression_name(compression: &str) -> String {
     if compression.is_empty() {
         "none".to_owned()
@@ -387,22 +438,18 @@ fn scan_file(path: &Path, file_size: u64, has_summary: bool) -> Result<FileConte
                 let mut chunk_range: Option<(u64, u64)> = None;
                 let mut records = Vec::new();
                 let mut damaged = None;
-                match mcap::read::ChunkReader::new(header, &data) {
+                match chunk_records(header, &data) {
                     Ok(chunk) => {
                         for item in chunk {
                             match item {
-                                Ok(Record::Message { header, .. }) => {
+                                Record::Message { header, .. } => {
                                     *chunk_counts.entry(header.channel_id).or_insert(0) += 1;
                                     let t = header.log_time;
                                     chunk_range = Some(
                                         chunk_range.map_or((t, t), |(s, e)| (s.min(t), e.max(t))),
                                     );
                                 }
-                                Ok(other) => records.push(other.into_owned()),
-                                Err(e) => {
-                                    damaged = Some(e);
-                                    break;
-                                }
+                                other => records.push(other),
                             }
                         }
                     }
@@ -799,12 +846,10 @@ impl BagMessages<'_> {
                     {
                         Record::Message { header, data } => push(header, &data, record_offset)?,
                         Record::Chunk { header, data } => {
-                            let chunk = mcap::read::ChunkReader::new(header, &data)
+                            let chunk = chunk_records(header, &data)
                                 .map_err(|e| mcap_error(path, record_offset, e))?;
                             for item in chunk {
-                                if let Record::Message { header, data } =
-                                    item.map_err(|e| mcap_error(path, record_offset, e))?
-                                {
+                                if let Record::Message { header, data } = item {
                                     push(header, &data, record_offset)?;
                                 }
                             }
