@@ -5,6 +5,7 @@
 pub mod config;
 pub mod core;
 pub mod error;
+pub mod learned;
 pub mod node;
 
 pub use node::Segmentation;

@@ -2,6 +2,7 @@
 
 use crate::core::{Classifier, ClassifierSettings, EventClass};
 use crate::error::SegmentationError;
+use crate::learned::{Backend, ClassifiedEvent, LearnedSegmenter, LearnedSettings, UnetModel};
 use beeline_msgs::ros::EventPacket;
 use beeline_msgs::segmentation::EventClassCounts;
 use beeline_runtime::node::{Input, Node, NodeConfig, NodeError, Outbox, Port};
@@ -16,6 +17,10 @@ use event_codec::{EventColumns, Evt3Decoder, Evt3Encoder, Geometry, TriggerColum
 #[derive(Debug)]
 pub struct Segmentation {
     settings: ClassifierSettings,
+    /// The backend choice and the learned backend's parameters.
+    learned: LearnedSettings,
+    /// The U-Net, loaded and checked at start-up (backend `unet`), until the first packet.
+    model: Option<UnetModel>,
     /// Created with the first packet's geometry.
     state: Option<Stream>,
     seq: u64,
@@ -33,6 +38,14 @@ struct Stream {
     /// Time of the last event handed to the encoder (µs): EVT 3.0 streams may step back
     /// a few µs (the real samples do); the encoder needs time order.
     last_t_us: i64,
+    /// The learned backend (backend `unet`) and the events it classified in one packet.
+    learned: Option<LearnedSegmenter>,
+    classified: Vec<ClassifiedEvent>,
+    /// The last input packet without its events, for what `finish` publishes.
+    last_packet: EventPacket,
+    last_stamp_ns: i64,
+    /// Sequence number of the learned backend's next output packet.
+    learned_seq: u64,
 }
 
 impl Segmentation {
@@ -45,9 +58,30 @@ impl Segmentation {
 
     /// Builds the node from its parameters.
     pub fn from_node_config(config: &NodeConfig) -> Result<Box<dyn Node>, RuntimeError> {
-        let (settings, _table) = crate::config::from_node_config(config)?;
+        let (learned_params, classical_params) = crate::learned::split_params(&config.params);
+        let (settings, _table) = crate::config::from_node_config(&NodeConfig {
+            params: classical_params,
+            ..config.clone()
+        })?;
+        let (learned, _table) = crate::learned::from_node_config(&NodeConfig {
+            params: learned_params,
+            ..config.clone()
+        })?;
+        let model = match learned.backend {
+            Backend::Classical => None,
+            Backend::Unet => Some(
+                UnetModel::load(&learned.model_path, learned.tile_px).map_err(|e| {
+                    RuntimeError::NodeStart {
+                        node: config.full_name(),
+                        source: Box::new(e),
+                    }
+                })?,
+            ),
+        };
         Ok(Box::new(Segmentation {
             settings,
+            learned,
+            model,
             state: None,
             seq: 0,
         }))
@@ -61,6 +95,8 @@ impl Segmentation {
                 height: packet.height,
             }
         })?;
+        let learned = &self.learned;
+        let model = &mut self.model;
         let stream = self.state.get_or_insert_with(|| Stream {
             geometry,
             decoder: Evt3Decoder::new(Some(geometry)),
@@ -70,6 +106,13 @@ impl Segmentation {
             triggers: TriggerColumns::default(),
             insects: EventColumns::default(),
             last_t_us: i64::MIN,
+            learned: model
+                .take()
+                .map(|m| LearnedSegmenter::new(m, learned, geometry.width, geometry.height)),
+            classified: Vec::new(),
+            last_packet: EventPacket::default(),
+            last_stamp_ns: i64::MIN,
+            learned_seq: 0,
         });
         if stream.geometry != geometry {
             return Err(SegmentationError::GeometryChanged {
@@ -135,6 +178,37 @@ impl Node for Segmentation {
             ..EventClassCounts::default()
         };
         let events = &stream.events;
+        if let Some(learned) = stream.learned.as_mut() {
+            stream.classified.clear();
+            let dropped = learned.dropped();
+            for i in 0..events.len() {
+                learned
+                    .push(
+                        events.t_us[i],
+                        events.x[i],
+                        events.y[i],
+                        events.p[i],
+                        &mut stream.classified,
+                    )
+                    .map_err(|e| NodeError::new("unet inference failed", e))?;
+            }
+            out.count_dropped(
+                "events beyond unet_max_window_events",
+                learned.dropped() - dropped,
+            );
+            stream.last_packet = EventPacket {
+                header: packet.header.clone(),
+                height: packet.height,
+                width: packet.width,
+                seq: packet.seq,
+                time_base: packet.time_base,
+                encoding: packet.encoding.clone(),
+                is_bigendian: packet.is_bigendian,
+                events: Vec::new(),
+            };
+            stream.last_stamp_ns = input.stamp_ns;
+            return publish_classified(stream, input.stamp_ns, out);
+        }
         for i in 0..events.len() {
             let (t, x, y, p) = (events.t_us[i], events.x[i], events.y[i], events.p[i]);
             match stream.classifier.classify(t, x, y) {
@@ -168,4 +242,69 @@ impl Node for Segmentation {
         out.publish(0, input.stamp_ns, &insect_packet)?;
         out.publish(1, input.stamp_ns, &counts)
     }
+
+    fn finish(&mut self, out: &mut Outbox) -> Result<(), NodeError> {
+        let Some(stream) = self.state.as_mut() else {
+            return Ok(());
+        };
+        let Some(learned) = stream.learned.as_mut() else {
+            return Ok(());
+        };
+        stream.classified.clear();
+        learned
+            .flush(&mut stream.classified)
+            .map_err(|e| NodeError::new("unet inference failed", e))?;
+        if stream.classified.is_empty() {
+            return Ok(());
+        }
+        let stamp_ns = stream.last_stamp_ns;
+        publish_classified(stream, stamp_ns, out)
+    }
+}
+
+/// Publishes the insect events and the class counts of `stream.classified` (the learned
+/// backend's output of one input packet, or of the last window at the end), with the
+/// header of the last input packet.
+fn publish_classified(
+    stream: &mut Stream,
+    stamp_ns: i64,
+    out: &mut Outbox,
+) -> Result<(), NodeError> {
+    let mut counts = EventClassCounts {
+        header: stream.last_packet.header.clone(),
+        ..EventClassCounts::default()
+    };
+    stream.insects.clear();
+    for e in &stream.classified {
+        match e.class {
+            EventClass::Noise => counts.noise += 1,
+            EventClass::Plant => counts.plant += 1,
+            EventClass::Insect => {
+                counts.insect += 1;
+                let t = e.t_us.max(stream.last_t_us);
+                stream.last_t_us = t;
+                stream.insects.push(t, e.x, e.y, e.p);
+            }
+        }
+    }
+    let mut bytes = Vec::with_capacity(stream.insects.len() * 2 + 16);
+    stream.encoder.start_self_contained();
+    stream
+        .encoder
+        .encode(&stream.insects, &TriggerColumns::default(), &mut bytes)
+        .map_err(|e| NodeError::new("unencodable insect events", e))?;
+    let template = &stream.last_packet;
+    let insect_packet = EventPacket {
+        header: template.header.clone(),
+        height: template.height,
+        width: template.width,
+        seq: stream.learned_seq,
+        time_base: template.time_base,
+        encoding: "evt3".into(),
+        is_bigendian: false,
+        events: bytes,
+    };
+    stream.learned_seq += 1;
+    out.publish(0, stamp_ns, &insect_packet)?;
+    out.publish(1, stamp_ns, &counts)
 }
