@@ -35,6 +35,10 @@
 //!    inside one gate, never chained from cell to cell. Otherwise supported events are
 //!    **plant**.
 
+mod grid;
+
+use grid::{Cells, GateGrid};
+
 /// What an event is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventClass {
@@ -100,6 +104,8 @@ struct Track {
     rejected: bool,
     /// Serial number (diagnostics).
     id: u64,
+    /// The cells of the gate grid it is counted in (with its `confirmed` state).
+    cells: Cells,
 }
 
 /// Sentinel for "never" in the per-pixel planes (µs relative to the origin): further in
@@ -125,6 +131,13 @@ impl Track {
 }
 
 /// The streaming classifier of one camera; owns its per-pixel and per-cell buffers.
+///
+/// Per-event cost (the figures are in BENCHMARKS.md): the 3×3 support and the 5×5 plane
+/// fit read 32-bit time rows directly away from the border (the border keeps a
+/// clamped loop), window bounds are integer times computed once per event, the two
+/// times the revisit check keeps per pixel share one 8-byte slot, and an event that is
+/// not supported skips the track list unless a confirmed track's gate may reach its cell
+/// of a coarse grid (likewise a supported one and any track).
 #[derive(Debug, Clone)]
 pub struct Classifier {
     settings: ClassifierSettings,
@@ -134,19 +147,64 @@ pub struct Classifier {
     origin_us: Option<i64>,
     /// Last event time per pixel (both polarities), µs from `origin_us`.
     last_us: Vec<i32>,
-    /// Last supported (not noise) event per pixel, µs from `origin_us`.
-    signal_us: Vec<i32>,
-    /// End of the burst of supported events before the current one, per pixel, µs from
-    /// `origin_us`.
-    previous_burst_us: Vec<i32>,
+    /// Per pixel: the last supported (not noise) event, and the end of the burst of
+    /// supported events before the current one, µs from `origin_us` (one slot: the
+    /// revisit check reads and writes both).
+    bursts: Vec<Burst>,
     /// Live tracks (confirmed insects and candidates), at most `MAX_TRACKS`.
     tracks: Vec<Track>,
+    /// Where the tracks' gates may reach (each track counted in its cells).
+    grid: GateGrid,
+    /// `track_radius_px²`, the gate as the track stage compares it.
+    gate_px2: f32,
     /// When dead tracks were last swept out, µs.
     swept_us: i64,
     /// Tracks started so far.
     tracks_started: u64,
     /// The track of the last event classified insect.
     last_track: Option<u64>,
+}
+
+/// The revisit state of one pixel, µs from the planes' origin.
+#[derive(Debug, Clone, Copy)]
+struct Burst {
+    /// Last supported event.
+    signal: i32,
+    /// End of the burst before the current one.
+    previous: i32,
+}
+
+/// `since` (µs from the origin) as a bound for 32-bit plane entries: `t >= bound` on an
+/// `i32` entry equals `i64::from(t) >= since` (entries lie in `NEVER..REBASE_US`, inside
+/// the clamped range).
+fn bound_i32(since: i64) -> i32 {
+    since.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+}
+
+/// The speed `1/‖(a, b)‖` of the plane `t = a·dx + b·dy + c` from the sums of the
+/// normal equations: `[n, Σdx, Σdy, Σdx², Σdy², Σdx·dy]` and `[Σt, Σdx·t, Σdy·t]`
+/// (0 when the points are degenerate, infinite for a flat plane).
+fn solve_plane(offsets: [i32; 6], times: [f64; 3]) -> f64 {
+    let [n, sx, sy, sxx, syy, sxy] = offsets.map(f64::from);
+    let [st, sxt, syt] = times;
+    // Centre the sums and solve the 2×2 system for (a, b).
+    let (mx, my, mt) = (sx / n, sy / n, st / n);
+    let cxx = sxx - n * mx * mx;
+    let cyy = syy - n * my * my;
+    let cxy = sxy - n * mx * my;
+    let cxt = sxt - n * mx * mt;
+    let cyt = syt - n * my * mt;
+    let det = cxx * cyy - cxy * cxy;
+    if det.abs() < 1e-9 {
+        return 0.0;
+    }
+    let a = (cyy * cxt - cxy * cyt) / det;
+    let b = (cxx * cyt - cxy * cxt) / det;
+    let gradient = (a * a + b * b).sqrt();
+    if gradient <= 0.0 {
+        return f64::INFINITY;
+    }
+    1.0 / gradient
 }
 
 impl Classifier {
@@ -159,9 +217,16 @@ impl Classifier {
             height,
             origin_us: None,
             last_us: vec![NEVER; width * height],
-            signal_us: vec![NEVER; width * height],
-            previous_burst_us: vec![NEVER; width * height],
+            bursts: vec![
+                Burst {
+                    signal: NEVER,
+                    previous: NEVER,
+                };
+                width * height
+            ],
             tracks: Vec::with_capacity(MAX_TRACKS),
+            grid: GateGrid::new(width, height, settings.track_radius_px),
+            gate_px2: (settings.track_radius_px * settings.track_radius_px) as f32,
             swept_us: i64::MIN / 4,
             tracks_started: 0,
             last_track: None,
@@ -177,19 +242,20 @@ impl Classifier {
         }
         let s = self.settings;
         let r = self.relative(t_us);
-        let supported = self.support(r, x, y) >= s.min_support;
         let pixel = y * self.width + x;
-        let revisited = supported && {
-            if r - i64::from(self.signal_us[pixel]) > s.revisit_gap_us {
-                self.previous_burst_us[pixel] = self.signal_us[pixel];
-            }
-            self.signal_us[pixel] = r as i32;
-            r - i64::from(self.previous_burst_us[pixel]) <= s.revisit_window_us
-        };
-        let fast = supported && !revisited && self.speed_px_s(r, x, y) >= s.min_insect_speed_px_s;
+        let supported = self.support(r, x, y) >= s.min_support;
         let class = if supported {
-            self.track(t_us, x as f32, y as f32, fast)
-        } else if self.in_confirmed_track(t_us, x as f32, y as f32) {
+            let burst = &mut self.bursts[pixel];
+            if r - i64::from(burst.signal) > s.revisit_gap_us {
+                burst.previous = burst.signal;
+            }
+            burst.signal = r as i32;
+            let revisited = r - i64::from(burst.previous) <= s.revisit_window_us;
+            let fast = !revisited && self.speed_px_s(r, x, y) >= s.min_insect_speed_px_s;
+            self.track(t_us, x, y, fast)
+        } else if self.grid.confirmed_near(x, y)
+            && self.in_confirmed_track(t_us, x as f32, y as f32)
+        {
             // An insect's edge pixel without enough neighbours yet (a small or thin
             // insect): taken for insect inside a confirmed track, without moving it.
             EventClass::Insect
@@ -209,26 +275,43 @@ impl Classifier {
             // A clock far behind the origin (corrupt input) reads as "long ago".
             return r.max(i64::from(NEVER) + 1);
         }
-        for plane in [
-            &mut self.last_us,
-            &mut self.signal_us,
-            &mut self.previous_burst_us,
-        ] {
-            for e in plane.iter_mut() {
-                *e = (i64::from(*e) - r).max(i64::from(NEVER)) as i32;
-            }
+        let shift = |e: i32| (i64::from(e) - r).max(i64::from(NEVER)) as i32;
+        for e in self.last_us.iter_mut() {
+            *e = shift(*e);
+        }
+        for b in self.bursts.iter_mut() {
+            b.signal = shift(b.signal);
+            b.previous = shift(b.previous);
         }
         self.origin_us = Some(t_us);
         0
     }
 
+    /// Neighbours of (x, y) in its 3×3 neighbourhood with an event within
+    /// `support_window_us` before `t_us` (µs from the origin).
     fn support(&self, t_us: i64, x: usize, y: usize) -> u32 {
-        let since = t_us - self.settings.support_window_us;
+        let since = bound_i32(t_us - self.settings.support_window_us);
+        let w = self.width;
+        if x == 0 || y == 0 || x + 1 >= w || y + 1 >= self.height {
+            return self.support_at_border(since, x, y);
+        }
+        let c = y * w + x;
+        let recent = |row: &[i32]| row.iter().map(|&t| u32::from(t >= since)).sum::<u32>();
+        let (up, mid, down) = (
+            &self.last_us[c - w - 1..c - w + 2],
+            &self.last_us[c - 1..c + 2],
+            &self.last_us[c + w - 1..c + w + 2],
+        );
+        recent(up) + recent(down) + u32::from(mid[0] >= since) + u32::from(mid[2] >= since)
+    }
+
+    /// `support` for a pixel on the sensor's border (the neighbourhood clamped).
+    fn support_at_border(&self, since: i32, x: usize, y: usize) -> u32 {
         let mut count = 0;
         for ny in y.saturating_sub(1)..=(y + 1).min(self.height - 1) {
             let row = ny * self.width;
             for nx in x.saturating_sub(1)..=(x + 1).min(self.width - 1) {
-                if (nx, ny) != (x, y) && i64::from(self.last_us[row + nx]) >= since {
+                if (nx, ny) != (x, y) && self.last_us[row + nx] >= since {
                     count += 1;
                 }
             }
@@ -238,54 +321,94 @@ impl Classifier {
 
     /// Local normal-flow speed from a least-squares plane through the 5×5 surface of
     /// last timestamps (plus this event at the centre); 0 when too few points.
+    ///
+    /// The neighbours are visited row by row, left to right, and the time sums are
+    /// accumulated in that order in `f64`: the same rounding, so the same speed, as the
+    /// plain double loop of the first version. Away from the border the 5×5 block is
+    /// read as five fixed rows, the points are counted first (too few: no fit), and a
+    /// point outside the window adds an exact zero instead of a branch (`+0.0` to a sum
+    /// that is never `-0.0`, `±0.0` to the offset sums: no bit changes). The offset sums
+    /// (small integers) are exact in any order and are counted in integers.
     fn speed_px_s(&self, t_us: i64, x: usize, y: usize) -> f64 {
-        let since = t_us - self.settings.plane_window_us;
-        // Sums for the normal equations of t = a·dx + b·dy + c (dx, dy from the centre).
-        let (mut n, mut sx, mut sy, mut st) = (1.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let (mut sxx, mut syy, mut sxy, mut sxt, mut syt) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-        for ny in y.saturating_sub(2)..=(y + 2).min(self.height - 1) {
-            let row = ny * self.width;
-            for nx in x.saturating_sub(2)..=(x + 2).min(self.width - 1) {
-                let t = i64::from(self.last_us[row + nx]);
-                if (nx, ny) == (x, y) || t < since {
-                    continue;
-                }
-                let dx = nx as f64 - x as f64;
-                let dy = ny as f64 - y as f64;
+        let since = bound_i32(t_us - self.settings.plane_window_us);
+        let w = self.width;
+        let min_points = self.settings.min_plane_points as i32 + 1;
+        if x < 2 || y < 2 || x + 2 >= w || y + 2 >= self.height {
+            return self.speed_at_border(since, t_us, x, y, min_points);
+        }
+        let mut block = [[0i32; 5]; 5];
+        for (dy, row) in block.iter_mut().enumerate() {
+            let start = (y + dy - 2) * w + x - 2;
+            row.copy_from_slice(&self.last_us[start..start + 5]);
+        }
+        let mut n = 1i32;
+        let (mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0i32, 0i32, 0i32, 0i32, 0i32);
+        for (r, row) in block.iter().enumerate() {
+            let dy = r as i32 - 2;
+            for (c, &t) in row.iter().enumerate() {
+                let dx = c as i32 - 2;
+                // The centre is this event (in n with zero offsets), not a neighbour.
+                let valid = i32::from(t >= since && (r, c) != (2, 2));
+                n += valid;
+                sx += valid * dx;
+                sy += valid * dy;
+                sxx += valid * dx * dx;
+                syy += valid * dy * dy;
+                sxy += valid * dx * dy;
+            }
+        }
+        if n < min_points {
+            return 0.0;
+        }
+        let (mut st, mut sxt, mut syt) = (0.0f64, 0.0f64, 0.0f64);
+        for (r, row) in block.iter().enumerate() {
+            let dy = r as f64 - 2.0;
+            for (c, &t) in row.iter().enumerate() {
+                let dx = c as f64 - 2.0;
                 // Times relative to the event (seconds) keep the sums well conditioned.
-                let dt = (t - t_us) as f64 * 1e-6;
-                n += 1.0;
-                sx += dx;
-                sy += dy;
+                let dt = if t >= since && (r, c) != (2, 2) {
+                    (i64::from(t) - t_us) as f64 * 1e-6
+                } else {
+                    0.0
+                };
                 st += dt;
-                sxx += dx * dx;
-                syy += dy * dy;
-                sxy += dx * dy;
                 sxt += dx * dt;
                 syt += dy * dt;
             }
         }
-        if n < f64::from(self.settings.min_plane_points) + 1.0 {
+        solve_plane([n, sx, sy, sxx, syy, sxy], [st, sxt, syt])
+    }
+
+    /// `speed_px_s` for a pixel within two of the sensor's border (the block clamped).
+    fn speed_at_border(&self, since: i32, t_us: i64, x: usize, y: usize, min_points: i32) -> f64 {
+        let (x0, x1) = (x.saturating_sub(2), (x + 2).min(self.width - 1));
+        let (y0, y1) = (y.saturating_sub(2), (y + 2).min(self.height - 1));
+        let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (1i32, 0i32, 0i32, 0i32, 0, 0);
+        let (mut st, mut sxt, mut syt) = (0.0f64, 0.0f64, 0.0f64);
+        for ny in y0..=y1 {
+            let dy = ny as i32 - y as i32;
+            let row = &self.last_us[ny * self.width + x0..=ny * self.width + x1];
+            for (nx, &t) in (x0..=x1).zip(row) {
+                if t < since || (nx == x && dy == 0) {
+                    continue;
+                }
+                let dx = nx as i32 - x as i32;
+                let dt = (i64::from(t) - t_us) as f64 * 1e-6;
+                n += 1;
+                sx += dx;
+                sy += dy;
+                sxx += dx * dx;
+                syy += dy * dy;
+                sxy += dx * dy;
+                st += dt;
+                sxt += f64::from(dx) * dt;
+                syt += f64::from(dy) * dt;
+            }
+        }
+        if n < min_points {
             return 0.0;
         }
-        // Centre the sums and solve the 2×2 system for (a, b).
-        let (mx, my, mt) = (sx / n, sy / n, st / n);
-        let cxx = sxx - n * mx * mx;
-        let cyy = syy - n * my * my;
-        let cxy = sxy - n * mx * my;
-        let cxt = sxt - n * mx * mt;
-        let cyt = syt - n * my * mt;
-        let det = cxx * cyy - cxy * cxy;
-        if det.abs() < 1e-9 {
-            return 0.0;
-        }
-        let a = (cyy * cxt - cxy * cyt) / det;
-        let b = (cxx * cyt - cxy * cxt) / det;
-        let gradient = (a * a + b * b).sqrt();
-        if gradient <= 0.0 {
-            return f64::INFINITY;
-        }
-        1.0 / gradient
+        solve_plane([n, sx, sy, sxx, syy, sxy], [st, sxt, syt])
     }
 
     /// The serial number of the track the last insect event belonged to (tracks are
@@ -310,6 +433,7 @@ impl Classifier {
         }
         let reach = 2.0 * self.settings.track_radius_px;
         let since = t_us - self.origin_us.unwrap_or(t_us) - self.settings.blob_window_us;
+        let since = bound_i32(since);
         let (cx, cy) = (f64::from(k.x), f64::from(k.y));
         let x0 = (cx - reach).floor().max(0.0) as usize;
         let y0 = (cy - reach).floor().max(0.0) as usize;
@@ -317,11 +441,11 @@ impl Classifier {
         let y1 = ((cy + reach).ceil().max(0.0) as usize).min(self.height - 1);
         let (mut n, mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
         for y in y0..=y1 {
-            let row = &self.signal_us[y * self.width..(y + 1) * self.width];
+            let row = &self.bursts[y * self.width..(y + 1) * self.width];
             let ry = y as f64 - cy;
-            for (x, &t) in row.iter().enumerate().take(x1 + 1).skip(x0) {
+            for (x, b) in row.iter().enumerate().take(x1 + 1).skip(x0) {
                 let rx = x as f64 - cx;
-                if i64::from(t) >= since && rx * rx + ry * ry <= reach * reach {
+                if b.signal >= since && rx * rx + ry * ry <= reach * reach {
                     n += 1.0;
                     sx += rx;
                     sy += ry;
@@ -348,36 +472,49 @@ impl Classifier {
 
     /// Whether (x, y) lies in the gate of a confirmed, live track.
     fn in_confirmed_track(&self, t_us: i64, x: f32, y: f32) -> bool {
-        let s = self.settings;
-        let gate = (s.track_radius_px * s.track_radius_px) as f32;
+        let s = &self.settings;
+        let gate = self.gate_px2;
         self.tracks.iter().any(|k| {
-            k.confirmed
-                && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= gate
-                && k.alive(t_us, &s)
+            k.confirmed && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= gate && k.alive(t_us, s)
         })
     }
 
     /// The track stage for a supported event: insect when it falls in the gate of a
     /// confirmed, live track (which it moves); a fast event elsewhere starts a candidate.
-    fn track(&mut self, t_us: i64, x: f32, y: f32, fast: bool) -> EventClass {
+    fn track(&mut self, t_us: i64, px: usize, py: usize, fast: bool) -> EventClass {
         let s = self.settings;
         // Dead tracks are skipped below and swept out once a millisecond (or when the
         // list is full), not on every event.
         if t_us - self.swept_us >= SWEEP_US || self.tracks.len() == MAX_TRACKS {
-            self.tracks.retain(|k| k.alive(t_us, &s));
+            let grid = &mut self.grid;
+            self.tracks.retain(|k| {
+                let alive = k.alive(t_us, &s);
+                if !alive {
+                    grid.mark(k.cells, k.confirmed, false);
+                }
+                alive
+            });
             self.swept_us = t_us;
         }
-        let gate = (s.track_radius_px * s.track_radius_px) as f32;
+        let (x, y) = (px as f32, py as f32);
+        let gate = self.gate_px2;
         let mut nearest: Option<(usize, f32)> = None;
-        for (i, k) in self.tracks.iter().enumerate() {
+        // The grid proves most events outside every gate without the scan.
+        let candidates = if self.grid.any_near(px, py) {
+            &self.tracks[..]
+        } else {
+            &[]
+        };
+        for (i, k) in candidates.iter().enumerate() {
             let d = (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y);
-            if d <= gate && k.alive(t_us, &s) && nearest.is_none_or(|(_, best)| d < best) {
+            if d <= gate && nearest.is_none_or(|(_, best)| d < best) && k.alive(t_us, &s) {
                 nearest = Some((i, d));
             }
         }
         match nearest {
             Some((i, _)) => {
                 let mut k = self.tracks[i];
+                let was_confirmed = k.confirmed;
                 if fast {
                     k.x += FAST_WEIGHT * (x - k.x);
                     k.y += FAST_WEIGHT * (y - k.y);
@@ -410,11 +547,19 @@ impl Classifier {
                 } else {
                     EventClass::Plant
                 };
+                let cells = self.grid.cells(k.x, k.y);
+                if cells != k.cells || k.confirmed != was_confirmed {
+                    self.grid.mark(k.cells, was_confirmed, false);
+                    self.grid.mark(cells, k.confirmed, true);
+                    k.cells = cells;
+                }
                 self.tracks[i] = k;
                 class
             }
             None => {
                 if fast && self.tracks.len() < MAX_TRACKS {
+                    let cells = self.grid.cells(x, y);
+                    self.grid.mark(cells, false, true);
                     self.tracks.push(Track {
                         x,
                         y,
@@ -428,6 +573,7 @@ impl Classifier {
                         passed: 0,
                         rejected: false,
                         id: self.tracks_started,
+                        cells,
                     });
                     self.tracks_started += 1;
                 }
