@@ -529,15 +529,133 @@ fn capsule_row(a: Point2<f64>, ab: Vector2<f64>, radius: f64, y: f64) -> Option<
 /// An x-interval of a row, if the row meets the region.
 type Run = Option<(f64, f64)>;
 
-/// `(capsule_row(a, ab, outer, y), capsule_row(a, ab, inner, y))` where `inner <
-/// outer` (`None` for the inner one when `inner ≤ 0`), with the same arithmetic.
-fn capsule_rows(
+/// `Prepared::rows_at` for many rows of one shape: a capsule's per-shape terms of
+/// `capsule_rows` computed once (the same values, so the same rows to the bit) and rows
+/// beyond its reach answered without arithmetic.
+enum RowScan<'a> {
+    Capsule(CapsuleScan),
+    Other(&'a Prepared),
+}
+
+impl<'a> RowScan<'a> {
+    fn new(shape: &'a Prepared) -> Self {
+        match *shape {
+            Prepared::Capsule { a, ab, r_eff, .. } => RowScan::Capsule(CapsuleScan::new(
+                a,
+                ab,
+                r_eff + 0.5 + REGION_SLACK_PX,
+                r_eff - 0.5 - REGION_SLACK_PX,
+            )),
+            _ => RowScan::Other(shape),
+        }
+    }
+
+    #[inline]
+    fn at(&self, y: f64) -> (Run, Run) {
+        match self {
+            RowScan::Capsule(c) => c.at(y),
+            RowScan::Other(shape) => shape.rows_at(y),
+        }
+    }
+}
+
+/// The terms of `capsule_rows` that do not depend on the row.
+struct CapsuleScan {
     a: Point2<f64>,
+    b: Point2<f64>,
     ab: Vector2<f64>,
     outer: f64,
     inner: f64,
-    y: f64,
-) -> (Run, Run) {
+    has_inner: bool,
+    len2: f64,
+    len: f64,
+    /// Rows outside `y_min..=y_max` are out of reach of both end discs and the band.
+    y_min: f64,
+    y_max: f64,
+}
+
+impl CapsuleScan {
+    fn new(a: Point2<f64>, ab: Vector2<f64>, outer: f64, inner: f64) -> Self {
+        let b = a + ab;
+        let len2 = ab.norm_squared();
+        Self {
+            a,
+            b,
+            ab,
+            outer,
+            inner,
+            has_inner: inner > 0.0,
+            len2,
+            len: len2.sqrt(),
+            // Every point of the region is within `outer` of the segment, so its rows
+            // are within `outer` of the ends' rows; one pixel of margin keeps the
+            // rounding of the band's bounds away from the rows skipped.
+            y_min: a.y.min(b.y) - outer - 1.0,
+            y_max: a.y.max(b.y) + outer + 1.0,
+        }
+    }
+
+    /// `capsule_rows(a, ab, outer, inner, y)`: the same operations on the same values.
+    #[inline]
+    fn at(&self, y: f64) -> (Run, Run) {
+        if !(self.y_min..=self.y_max).contains(&y) {
+            return (None, None);
+        }
+        let (outer, inner, ab) = (self.outer, self.inner, self.ab);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut lo_in, mut hi_in) = (f64::INFINITY, f64::NEG_INFINITY);
+        for end in [self.a, self.b] {
+            let dy = y - end.y;
+            let h2 = outer * outer - dy * dy;
+            if h2 >= 0.0 {
+                let h = h2.sqrt();
+                lo = lo.min(end.x - h);
+                hi = hi.max(end.x + h);
+                let h2_in = inner * inner - dy * dy;
+                if self.has_inner && h2_in >= 0.0 {
+                    let h_in = h2_in.sqrt();
+                    lo_in = lo_in.min(end.x - h_in);
+                    hi_in = hi_in.max(end.x + h_in);
+                }
+            }
+        }
+        if self.len2 > 0.0 {
+            let dy = y - self.a.y;
+            let len = self.len;
+            if let Some((l1, h1)) = linear_range(ab.x, dy * ab.y, 0.0, self.len2) {
+                let mut outer_band = false;
+                if let Some((l2, h2)) = linear_range(-ab.y, ab.x * dy, -outer * len, outer * len) {
+                    let (l, h) = (l1.max(l2), h1.min(h2));
+                    if l <= h {
+                        outer_band = true;
+                        lo = lo.min(self.a.x + l);
+                        hi = hi.max(self.a.x + h);
+                    }
+                }
+                // The narrower band meets the row only where the wider one does.
+                if self.has_inner && outer_band {
+                    if let Some((l2, h2)) =
+                        linear_range(-ab.y, ab.x * dy, -inner * len, inner * len)
+                    {
+                        let (l, h) = (l1.max(l2), h1.min(h2));
+                        if l <= h {
+                            lo_in = lo_in.min(self.a.x + l);
+                            hi_in = hi_in.max(self.a.x + h);
+                        }
+                    }
+                }
+            }
+        }
+        (
+            (lo <= hi).then_some((lo, hi)),
+            (self.has_inner && lo_in <= hi_in).then_some((lo_in, hi_in)),
+        )
+    }
+}
+
+/// `(capsule_row(a, ab, outer, y), capsule_row(a, ab, inner, y))` where `inner <
+/// outer` (`None` for the inner one when `inner ≤ 0`), with the same arithmetic.
+fn capsule_rows(a: Point2<f64>, ab: Vector2<f64>, outer: f64, inner: f64, y: f64) -> (Run, Run) {
     let has_inner = inner > 0.0;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut lo_in, mut hi_in) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -956,10 +1074,11 @@ impl Sensor {
         let Some((y_lo, y_hi)) = self.rows(rows) else {
             return;
         };
+        let (old_rows, new_rows) = (RowScan::new(old), RowScan::new(new));
         for y in y_lo..=y_hi {
             let yc = y as f64 + PIXEL_CENTRE_PX;
-            let (old_outer, old_inner) = old.rows_at(yc);
-            let (new_outer, new_inner) = new.rows_at(yc);
+            let (old_outer, old_inner) = old_rows.at(yc);
+            let (new_outer, new_inner) = new_rows.at(yc);
             let hull = match (self.columns(old_outer), self.columns(new_outer)) {
                 (Some((a0, a1)), Some((b0, b1))) => (a0.min(b0), a1.max(b1)),
                 (Some(a), None) | (None, Some(a)) => a,
@@ -1785,6 +1904,12 @@ mod tests {
             let (outer, inner) = (r_eff + 0.5 + REGION_SLACK_PX, r_eff - 0.5 - REGION_SLACK_PX);
             let y = (a.y + rng.uniform(-320.0, 320.0)).round();
             let (o, i) = capsule_rows(a, ab, outer, inner, y);
+            let (so, si) = CapsuleScan::new(a, ab, outer, inner).at(y);
+            assert_eq!(
+                (bits(so), bits(si)),
+                (bits(o), bits(i)),
+                "scan, case {case}"
+            );
             assert_eq!(
                 bits(o),
                 bits(capsule_row(a, ab, outer, y)),

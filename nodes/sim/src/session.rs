@@ -444,25 +444,44 @@ flowers: flowers.yaml\n",
         .iter()
         .flat_map(|&r| Camera::BOTH.iter().map(move |&c| (r, c)))
         .collect();
-    let results: Vec<Result<(RenderStats, u64)>> = jobs
-        .par_iter()
-        .map(|&(recording, camera)| {
-            let name = format!("{}/{}", recording.folder(), camera.name());
-            let mut sink = FileSink::create(
-                out_dir.join(format!("{name}.raw")),
-                out_dir.join(format!(
-                    "truth/labels/{}_{}.bin",
-                    recording.folder(),
-                    camera.name()
-                )),
-                &header,
-                format!("{name}.raw"),
-                &palette,
-            )?;
-            let stats = render_recording(&scene, params, recording, camera, seed, &mut sink)?;
-            Ok((stats, sink.finish()?))
-        })
+    let run_job = |(recording, camera): (Recording, Camera)| -> Result<(RenderStats, u64)> {
+        let name = format!("{}/{}", recording.folder(), camera.name());
+        let mut sink = FileSink::create(
+            out_dir.join(format!("{name}.raw")),
+            out_dir.join(format!(
+                "truth/labels/{}_{}.bin",
+                recording.folder(),
+                camera.name()
+            )),
+            &header,
+            format!("{name}.raw"),
+            &palette,
+        )?;
+        let stats = render_recording(&scene, params, recording, camera, seed, &mut sink)?;
+        Ok((stats, sink.finish()?))
+    };
+    // Run order: longest recordings first, the two longest in different halves of the
+    // list (rayon splits it in halves, one per thread on two cores), so that each
+    // thread gets one long and one short recording instead of one thread all but one.
+    // The output does not depend on the order (each job writes its own files).
+    let mut by_length: Vec<usize> = (0..jobs.len()).collect();
+    by_length.sort_by(|&a, &b| {
+        jobs[b]
+            .0
+            .duration_s(params)
+            .total_cmp(&jobs[a].0.duration_s(params))
+    });
+    let half = by_length.len().div_ceil(2);
+    let run_order: Vec<usize> = (0..half)
+        .flat_map(|i| [Some(by_length[i]), by_length.get(half + i).copied()])
+        .flatten()
         .collect();
+    let mut ran: Vec<(usize, Result<(RenderStats, u64)>)> = run_order
+        .par_iter()
+        .map(|&job| (job, run_job(jobs[job])))
+        .collect();
+    ran.sort_by_key(|&(job, _)| job);
+    let results: Vec<Result<(RenderStats, u64)>> = ran.into_iter().map(|(_, r)| r).collect();
     let sfm = crate::sfm::write_sfm(world, sfm_params, seed, out_dir)?;
     let mut summary = SessionSummary {
         seed,
