@@ -2,6 +2,7 @@
 //! relative to the file.
 
 use anyhow::{bail, Context};
+use beeline_calib::{CameraCalibration, StereoRig};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -73,7 +74,44 @@ impl Session {
     pub fn load(file: &Path) -> anyhow::Result<Session> {
         let text = std::fs::read_to_string(file)
             .with_context(|| format!("cannot read session file {}", file.display()))?;
-        let yaml: SessionYaml = serde_yaml::from_str(&text).with_context(|| {
+        let session = Session::parse(&text, file, &|p: &Path| p.exists())?;
+        session.check_stereo_pair()?;
+        Ok(session)
+    }
+
+    /// Reads both camera_info files and checks that they are the two halves of one
+    /// rectified stereo pair, so that a wrong pair (a zero baseline, the left file given
+    /// twice) stops the run at its start instead of leaving every output empty.
+    pub fn check_stereo_pair(&self) -> anyhow::Result<()> {
+        let read = |field: &str, path: &Path| -> anyhow::Result<CameraCalibration> {
+            let name = path.display().to_string();
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: {field}: cannot read {name}", self.file.display()))?;
+            CameraCalibration::from_yaml(&text, &name)
+                .with_context(|| format!("{}: {field}", self.file.display()))
+        };
+        let left = read("camera_info.left", &self.left_camera_info)?;
+        let right = read("camera_info.right", &self.right_camera_info)?;
+        StereoRig::new(left, right).with_context(|| {
+            format!(
+                "{}: camera_info: {} and {} are not the left and right halves of one rectified stereo pair",
+                self.file.display(),
+                self.left_camera_info.display(),
+                self.right_camera_info.display()
+            )
+        })?;
+        Ok(())
+    }
+
+    /// Parses the text of the session file `file` and resolves its paths against the
+    /// file's directory; `exists` says whether a resolved path is there (the file
+    /// system for [`Session::load`], anything for tests and the fuzz target).
+    pub fn parse(
+        text: &str,
+        file: &Path,
+        exists: &dyn Fn(&Path) -> bool,
+    ) -> anyhow::Result<Session> {
+        let yaml: SessionYaml = serde_yaml::from_str(text).with_context(|| {
             format!(
                 "{}: not a beeline session (expected calibration, measurement, camera_info, sfm and optional flowers; see DESIGN.md §2.6)",
                 file.display()
@@ -82,7 +120,7 @@ impl Session {
         let base = file.parent().unwrap_or(Path::new("."));
         let path = |field: &str, relative: &str| -> anyhow::Result<PathBuf> {
             let resolved = base.join(relative);
-            if !resolved.exists() {
+            if !exists(&resolved) {
                 bail!(
                     "{}: {field}: {} does not exist (paths are relative to the session file)",
                     file.display(),
@@ -155,7 +193,8 @@ flowers: flowers.yaml
         }
         let file = dir.path().join("session.yaml");
         std::fs::write(&file, GOOD).unwrap();
-        let session = Session::load(&file).unwrap();
+        // The files are empty: resolution only (load would also read the camera_info).
+        let session = Session::parse(GOOD, &file, &|p: &Path| p.exists()).unwrap();
         assert_eq!(
             session.calibration,
             Recording::Raw {
