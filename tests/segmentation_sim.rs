@@ -25,6 +25,10 @@ use beeline_sim::{Scene, SceneParams, WindLevel};
 use event_codec::EventColumns;
 use segmentation::core::{Classifier, ClassifierSettings, EventClass};
 
+/// The classifier before the speed-ups, frozen (test-only).
+#[path = "../nodes/segmentation/tests/reference/mod.rs"]
+mod reference;
+
 /// Measured on the small preset, left camera, seed 1, default parameters: see
 /// `SEED_1_*`. The guard allows 0.02 below each measured figure: enough for
 /// floating-point differences across platforms (the classifier is deterministic), small
@@ -396,5 +400,44 @@ fn robustness_table() {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn optimised_classifier_matches_the_reference_on_simulated_recordings() {
+    // Strong wind (fast plant edges, many candidate tracks) and 1 Hz/px noise (the
+    // unsupported path inside confirmed gates), one camera each: every event gets the
+    // class and the track the classifier gave before the speed-ups.
+    let variants = scene_variants("small");
+    let settings = settings(ParamSet::new());
+    for (label, camera, seed) in [
+        ("small, --wind strong", Camera::Left, 2),
+        ("small, --noise-hz-per-px 1.0", Camera::Right, 4),
+    ] {
+        let params = &variants.iter().find(|(l, _)| l == label).unwrap().1;
+        let r = render(params, seed, camera);
+        let (w, h) = (
+            u16::try_from(r.width).unwrap(),
+            u16::try_from(r.height).unwrap(),
+        );
+        let mut fast = Classifier::new(settings, w, h);
+        let mut slow = reference::ReferenceClassifier::new(settings, w, h);
+        let mut insects = 0u64;
+        for i in 0..r.t_us.len() {
+            let (t, x, y) = (r.t_us[i], r.x[i], r.y[i]);
+            let class = fast.classify(t, x, y);
+            assert_eq!(
+                class,
+                slow.classify(t, x, y),
+                "{label} seed {seed}: event {i}"
+            );
+            assert_eq!(
+                fast.last_track(),
+                slow.last_track(),
+                "{label}: event {i} track"
+            );
+            insects += u64::from(class == EventClass::Insect);
+        }
+        assert!(insects > 1000, "{label}: only {insects} insect events");
     }
 }
