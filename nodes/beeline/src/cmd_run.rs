@@ -15,7 +15,7 @@ use beeline_msgs::ros::EventPacket;
 use beeline_runtime::bag::{BagReader, BagWriter, BagWriterOptions, TopicQos, TopicSpec};
 use beeline_runtime::launch::LaunchPlan;
 use beeline_runtime::node::NodeRegistry;
-use beeline_runtime::replay::{RecordedMessage, RecordedTopic, ReplayGraph};
+use beeline_runtime::replay::{RecordedMessage, RecordedTopic, ReplayGraph, ReplayReport};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -188,18 +188,33 @@ pub fn run(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The run, without printing its headline.
-pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSummary> {
-    let session = Session::load(&args.session)?;
-    let launch = pipeline_launch(args.launch.as_deref())?;
+/// What a session becomes for the pipeline launch file: its launch arguments and
+/// the run's clock (shared by `beeline run` and the live `beeline launch`).
+#[derive(Debug, Clone)]
+pub struct SessionLaunch {
+    /// `name:=value` pairs for launch_yaml/pipeline.launch.yaml; a recording given as a
+    /// bag sets `<phase>_from_raw` false (its events come from the bag).
+    pub args: Vec<(String, String)>,
+    /// Stamp of the measurement's first packet on the run's clock (ns).
+    pub offset_ns: i64,
+    /// First event time of the calibration recording, on its own clock (ns).
+    pub calib_first_ns: i64,
+    /// First event time of the measurement recording, on its own clock (ns).
+    pub meas_first_ns: i64,
+    /// Stamp of the measurement's last event on the run's clock (ns).
+    pub end_ns: i64,
+}
+
+/// The launch arguments and clock of `session` (see the module docs for the clock).
+pub fn session_launch(session: &Session) -> anyhow::Result<SessionLaunch> {
     let (calib_first_ns, calib_last_ns) = recording_span_ns(&session.calibration)?;
     let calibration_ns = calib_last_ns - calib_first_ns;
     let offset_ns =
         (calibration_ns + PHASE_GAP_NS).div_euclid(1_000_000_000) * 1_000_000_000 + PHASE_GAP_NS;
-    let (meas_first_ns, _) = recording_span_ns(&session.measurement)?;
+    let (meas_first_ns, meas_last_ns) = recording_span_ns(&session.measurement)?;
 
     let text = |p: &Path| p.display().to_string();
-    let mut launch_args: Vec<(String, String)> = vec![
+    let mut args: Vec<(String, String)> = vec![
         ("left_camera_info".into(), text(&session.left_camera_info)),
         ("right_camera_info".into(), text(&session.right_camera_info)),
         ("colmap".into(), text(&session.colmap)),
@@ -210,37 +225,60 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
             session.flowers.as_deref().map(text).unwrap_or_default(),
         ),
     ];
-    let mut phases = Vec::new();
-    for (name, recording, prefix, origin, offset) in [
-        (
-            "calib",
-            &session.calibration,
-            "/calibration",
-            calib_first_ns,
-            0,
-        ),
-        ("meas", &session.measurement, "", meas_first_ns, offset_ns),
+    for (name, recording) in [
+        ("calib", &session.calibration),
+        ("meas", &session.measurement),
     ] {
         match recording {
             Recording::Raw { left, right } => {
-                launch_args.push((format!("{name}_left_raw"), text(left)));
-                launch_args.push((format!("{name}_right_raw"), text(right)));
-                launch_args.push((format!("{name}_from_raw"), "true".into()));
+                args.push((format!("{name}_left_raw"), text(left)));
+                args.push((format!("{name}_right_raw"), text(right)));
+                args.push((format!("{name}_from_raw"), "true".into()));
             }
-            Recording::Bag(bag) => {
-                launch_args.push((format!("{name}_from_raw"), "false".into()));
-                phases.push(BagPhase {
-                    reader: BagReader::open(bag)
-                        .with_context(|| format!("cannot open {}", bag.display()))?,
-                    prefix,
-                    origin_ns: origin,
-                    offset_ns: offset,
-                });
-            }
+            Recording::Bag(_) => args.push((format!("{name}_from_raw"), "false".into())),
+        }
+    }
+    Ok(SessionLaunch {
+        args,
+        offset_ns,
+        calib_first_ns,
+        meas_first_ns,
+        end_ns: offset_ns + (meas_last_ns - meas_first_ns),
+    })
+}
+
+/// The run, without printing its headline.
+pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSummary> {
+    let session = Session::load(&args.session)?;
+    let launch = pipeline_launch(args.launch.as_deref())?;
+    let inputs = session_launch(&session)?;
+    let mut phases = Vec::new();
+    for (recording, prefix, origin, offset) in [
+        (
+            &session.calibration,
+            "/calibration",
+            inputs.calib_first_ns,
+            0,
+        ),
+        (
+            &session.measurement,
+            "",
+            inputs.meas_first_ns,
+            inputs.offset_ns,
+        ),
+    ] {
+        if let Recording::Bag(bag) = recording {
+            phases.push(BagPhase {
+                reader: BagReader::open(bag)
+                    .with_context(|| format!("cannot open {}", bag.display()))?,
+                prefix,
+                origin_ns: origin,
+                offset_ns: offset,
+            });
         }
     }
     let env = |name: &str| std::env::var(name).ok();
-    let plan = LaunchPlan::load(&launch, &launch_args, &env)
+    let plan = LaunchPlan::load(&launch, &inputs.args, &env)
         .with_context(|| format!("cannot load {}", launch.display()))?;
     let recorded: Vec<RecordedTopic> = phases.iter().flat_map(BagPhase::topics).collect();
     let graph = ReplayGraph::build(&plan, registry, &recorded)
@@ -251,10 +289,9 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
     let bag_dir = args.out.join("bag");
     let mut writer = BagWriter::create(&bag_dir, BagWriterOptions::default())
         .with_context(|| format!("cannot create {}", bag_dir.display()))?;
-    let total_ns = offset_ns + (recording_span_ns(&session.measurement)?.1 - meas_first_ns);
     let mut progress = crate::progress::Progress::new(
         "beeline run (event time)",
-        (total_ns / 1_000_000).max(1) as u64,
+        (inputs.end_ns / 1_000_000).max(1) as u64,
         "ms",
     );
     let mut shown = 0u64;
@@ -271,6 +308,22 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
         .run(input, &mut writer, &mut on_progress)
         .context("the pipeline failed")?;
     progress.finish();
+    write_results(&args.out, &args.session, &session, writer, &inputs, &report)
+}
+
+/// The result files of DESIGN.md §2.6 in `out`, from the graph's messages in `writer`
+/// (the bag at `out`/bag, not yet finished): the viewer topics go into the same bag,
+/// which is then finished. `report` gives run.json its counts.
+pub fn write_results(
+    out: &Path,
+    session_file: &Path,
+    session: &Session,
+    mut writer: BagWriter,
+    inputs: &SessionLaunch,
+    report: &ReplayReport,
+) -> anyhow::Result<RunSummary> {
+    let offset_ns = inputs.offset_ns;
+    let bag_dir = writer.dir().to_path_buf();
     // The replay's messages are read back from the flushed (not yet finished) MCAP file,
     // so the viewer topics built from them go into the same bag.
     writer
@@ -292,7 +345,7 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
         .with_context(|| format!("cannot finish {}", bag_dir.display()))?;
 
     let write = |name: &str, contents: String| -> anyhow::Result<()> {
-        let path = args.out.join(name);
+        let path = out.join(name);
         std::fs::write(&path, contents).with_context(|| format!("cannot write {}", path.display()))
     };
     let pretty = |v: &serde_json::Value| serde_json::to_string_pretty(v).unwrap_or_default() + "\n";
@@ -314,10 +367,10 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
     }
     let run_json = serde_json::json!({
         // The file name only: a path (even relative to DIR) would differ with where DIR is.
-        "session": args.session.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        "session": session_file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
         "measurement_offset_ns": offset_ns,
-        "calibration_start_ns": calib_first_ns,
-        "measurement_start_ns": meas_first_ns,
+        "calibration_start_ns": inputs.calib_first_ns,
+        "measurement_start_ns": inputs.meas_first_ns,
         "messages_per_topic": report.messages_per_topic,
         "rejected": report.rejected,
         "dropped": report.dropped,
@@ -343,7 +396,7 @@ pub fn execute(args: &RunArgs, registry: &NodeRegistry) -> anyhow::Result<RunSum
     }
     let insect_points = export::insect_points_world(&messages, offset_ns);
     write_scene_outputs(
-        &args.out,
+        out,
         &messages,
         &cloud,
         &tracks,
