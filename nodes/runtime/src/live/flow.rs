@@ -204,6 +204,141 @@ impl<K: Ord + Clone, T> ArrivalQueue<K, T> {
     }
 }
 
+/// Hands a node's inputs over in the order the replay executor would, as far as a live
+/// process can know it: latched inputs (calibration, camera_info, transforms) first
+/// and as they come; no data message before every latched input has delivered once (in
+/// a replay they are stamped before the data they configure); and the data inputs
+/// merged by (stamp, topic name), a message being handed only once every other open
+/// data input has a message waiting, so that nothing stamped earlier can still come
+/// on it. Each input's own messages keep their order.
+///
+/// An input is closed when its publishers are gone (the shell tells, from discovery);
+/// a closed input is not waited for. `pop(true)` gives up the wait (the shell does so
+/// after a bounded time, and at the end, so a silent publisher cannot hold the node
+/// for ever).
+#[derive(Debug)]
+pub struct StampMerge<T> {
+    ports: Vec<MergePort<T>>,
+    len: usize,
+    bytes: usize,
+}
+
+#[derive(Debug)]
+struct MergePort<T> {
+    topic: String,
+    latched: bool,
+    seen: bool,
+    closed: bool,
+    queue: VecDeque<(i64, usize, T)>,
+}
+
+/// What [`StampMerge::pop`] found.
+#[derive(Debug, PartialEq, Eq)]
+pub enum MergeStep<T> {
+    /// The next message of `port`.
+    Next { port: usize, item: T },
+    /// Nothing can be handed yet: input `port` is open and has nothing waiting.
+    Waiting { port: usize },
+    /// Nothing waits at all.
+    Empty,
+}
+
+impl<T> StampMerge<T> {
+    /// A merge over inputs given as (topic name, latched), in port order.
+    pub fn new(ports: Vec<(String, bool)>) -> Self {
+        StampMerge {
+            ports: ports
+                .into_iter()
+                .map(|(topic, latched)| MergePort {
+                    topic,
+                    latched,
+                    seen: false,
+                    closed: false,
+                    queue: VecDeque::new(),
+                })
+                .collect(),
+            len: 0,
+            bytes: 0,
+        }
+    }
+
+    /// Queues `item` (of `bytes`, stamped `stamp_ns`) on input `port`; an unknown
+    /// port is ignored and false.
+    pub fn push(&mut self, port: usize, stamp_ns: i64, bytes: usize, item: T) -> bool {
+        let Some(entry) = self.ports.get_mut(port) else {
+            return false;
+        };
+        entry.seen = true;
+        entry.queue.push_back((stamp_ns, bytes, item));
+        self.len += 1;
+        self.bytes = self.bytes.saturating_add(bytes);
+        true
+    }
+
+    /// Marks input `port` as closed (publishers gone) or open again.
+    pub fn set_closed(&mut self, port: usize, closed: bool) {
+        if let Some(entry) = self.ports.get_mut(port) {
+            entry.closed = closed;
+        }
+    }
+
+    /// The next message in merge order, or why there is none; `give_up` hands the
+    /// earliest waiting message even when an open input has nothing waiting.
+    pub fn pop(&mut self, give_up: bool) -> MergeStep<T> {
+        if self.len == 0 {
+            return MergeStep::Empty;
+        }
+        let latched_head = self
+            .ports
+            .iter()
+            .position(|p| p.latched && !p.queue.is_empty());
+        let chosen = match latched_head {
+            Some(port) => port,
+            None => {
+                let waiting_for = self
+                    .ports
+                    .iter()
+                    .position(|p| p.queue.is_empty() && !p.closed && (!p.latched || !p.seen));
+                match waiting_for {
+                    Some(port) if !give_up => return MergeStep::Waiting { port },
+                    _ => {}
+                }
+                let earliest = self
+                    .ports
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| p.queue.front().map(|(stamp, _, _)| (*stamp, &p.topic, i)))
+                    .min();
+                match earliest {
+                    Some((_, _, port)) => port,
+                    None => return MergeStep::Empty,
+                }
+            }
+        };
+        let Some((_, bytes, item)) = self.ports[chosen].queue.pop_front() else {
+            return MergeStep::Empty;
+        };
+        self.len -= 1;
+        self.bytes = self.bytes.saturating_sub(bytes);
+        MergeStep::Next { port: chosen, item }
+    }
+
+    /// Messages waiting.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when nothing waits.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Bytes waiting.
+    pub fn bytes(&self) -> usize {
+        self.bytes
+    }
+}
+
 /// Paces a source node against its stamps: a message stamped `stamp_ns` is due
 /// `(stamp_ns - first_stamp_ns) / speed` after the first one was published.
 #[derive(Debug, Clone)]
@@ -335,5 +470,80 @@ mod tests {
             flat_out.delay(9_000_000_000, Duration::ZERO),
             Duration::ZERO
         );
+    }
+    #[test]
+    fn stamp_merge_orders_data_by_stamp_after_the_latched_inputs() {
+        // Ports: 0 left data, 1 right data, 2 latched camera_info.
+        let mut merge = StampMerge::new(vec![
+            ("/left/e".to_string(), false),
+            ("/right/e".to_string(), false),
+            ("/info".to_string(), true),
+        ]);
+        assert_eq!(merge.pop(false), MergeStep::Empty);
+        merge.push(0, 10, 1, "l10");
+        merge.push(0, 30, 1, "l30");
+        // Right has nothing yet, and camera_info never came: both are waited for.
+        assert_eq!(merge.pop(false), MergeStep::Waiting { port: 1 });
+        merge.push(1, 20, 1, "r20");
+        assert_eq!(merge.pop(false), MergeStep::Waiting { port: 2 });
+        merge.push(2, 5, 1, "info");
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 2,
+                item: "info"
+            }
+        );
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 0,
+                item: "l10"
+            }
+        );
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 1,
+                item: "r20"
+            }
+        );
+        // r20 is gone: l30 waits until right has something or is closed.
+        assert_eq!(merge.pop(false), MergeStep::Waiting { port: 1 });
+        merge.set_closed(1, true);
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 0,
+                item: "l30"
+            }
+        );
+        assert_eq!(merge.pop(false), MergeStep::Empty);
+        assert_eq!((merge.len(), merge.bytes()), (0, 0));
+    }
+
+    #[test]
+    fn stamp_merge_breaks_ties_by_topic_and_gives_up_on_request() {
+        let mut merge = StampMerge::new(vec![("/b".to_string(), false), ("/a".to_string(), false)]);
+        merge.push(0, 7, 1, "b7");
+        merge.push(1, 7, 1, "a7");
+        // Equal stamps: the replay orders by topic name after rank.
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 1,
+                item: "a7"
+            }
+        );
+        assert_eq!(merge.pop(false), MergeStep::Waiting { port: 1 });
+        assert_eq!(
+            merge.pop(true),
+            MergeStep::Next {
+                port: 0,
+                item: "b7"
+            }
+        );
+        // A message pushed on an unknown port is refused.
+        assert!(!merge.push(9, 1, 1, "x"));
     }
 }

@@ -30,7 +30,7 @@ use beeline_msgs::beeline::{
 };
 use beeline_msgs::ros::{Header, Time};
 use beeline_msgs::to_cdr;
-use flow::{AckWindow, ArrivalQueue, Pacer, SequenceGaps, SequenceStep};
+use flow::{AckWindow, ArrivalQueue, MergeStep, Pacer, SequenceGaps, SequenceStep, StampMerge};
 use raw::{OpaqueBody, RawCdr, RawCdrAdapter};
 use ros2_client::{
     log::LogLevel, rosout, Context, ContextOptions, Name, NodeName, NodeOptions, QosProfile,
@@ -67,8 +67,8 @@ pub struct LiveOptions {
     pub ack_budget_messages: usize,
     /// How long one wait for acknowledgements lasts before it is logged and retried.
     pub ack_wait_ms: u64,
-    /// A source node starts producing only when each of its outputs has this many
-    /// matched subscribers (0: start at once, as ROS 2 publishers do).
+    /// A node starts publishing (a source: producing) only when each of its outputs
+    /// has this many matched subscribers (0: start at once, as ROS 2 publishers do).
     pub wait_for_subscribers: usize,
     /// Give up waiting for subscribers after this long and fail.
     pub wait_for_subscribers_timeout_ms: u64,
@@ -84,6 +84,19 @@ pub struct LiveOptions {
     /// lost. The cache always holds the newest this-many samples: memory is this times
     /// the message size.
     pub reader_cache_samples: usize,
+    /// Hand the inputs over in the replay's order ([`flow::StampMerge`]): latched
+    /// inputs first, data inputs merged by stamp once every open one has a message
+    /// waiting. Off: arrival order (what a recorder wants: its bag is ordered by
+    /// stamp anyway, and it must not wait on its sparse topics).
+    pub stamp_order: bool,
+    /// With `stamp_order`, how long an open input may stay silent while others have
+    /// messages waiting before they are handed out of stamp order (counted as the drop
+    /// reason "handled out of stamp order").
+    pub stamp_order_wait_ms: u64,
+    /// Per output topic: how many matched subscribers it needs before the node
+    /// publishes (or a source produces) anything; the larger of this and
+    /// `wait_for_subscribers` counts.
+    pub subscribers_wanted: BTreeMap<String, usize>,
 }
 
 impl Default for LiveOptions {
@@ -109,6 +122,11 @@ impl Default for LiveOptions {
             // process on a loaded 2-core machine (measured: 3 to 30 of 200 lost); 256
             // covers 4× longer, and holds at most 256 MiB of 1 MiB event packets.
             reader_cache_samples: 256,
+            stamp_order: true,
+            // Far longer than a scheduling hiccup or a busy stage's one message, short
+            // enough that a dead publisher does not hold a node for long.
+            stamp_order_wait_ms: 5000,
+            subscribers_wanted: BTreeMap::new(),
         }
     }
 }
@@ -330,6 +348,10 @@ struct InputReader {
     dds_topic: String,
     reader: SimpleDataReader<RawCdr, RawCdrAdapter>,
     had_publisher: bool,
+    /// Whether discovery listed a publisher at the last check.
+    present: bool,
+    /// Whether the topic is transient-local (latched).
+    latched: bool,
     /// Whether the message type starts with a `std_msgs/Header` (the stamp source).
     has_header: bool,
 }
@@ -564,6 +586,8 @@ impl Shell {
                 dds_topic: dds_topic_name(ros_topic),
                 reader,
                 had_publisher: false,
+                present: false,
+                latched: port.durability == Durability::TransientLocal,
                 has_header: starts_with_header(port),
             });
         }
@@ -734,39 +758,46 @@ impl Shell {
         }
     }
 
-    /// Waits until each output has `wait_for_subscribers` matched readers.
-    fn wait_for_subscribers(&mut self, stop: &AtomicBool) -> Result<(), RuntimeError> {
-        let wanted = self.options.wait_for_subscribers;
-        if wanted == 0 {
-            return Ok(());
+    /// The first output with fewer matched readers than wanted: (topic, matched,
+    /// wanted); wanted is [`LiveOptions::wait_for_subscribers`], or more for a topic of
+    /// [`LiveOptions::subscribers_wanted`].
+    fn subscribers_short(&mut self) -> Option<(String, usize, usize)> {
+        let global = self.options.wait_for_subscribers;
+        let per_topic = &self.options.subscribers_wanted;
+        self.outputs.iter_mut().find_map(|o| {
+            let wanted = global.max(per_topic.get(&o.topic).copied().unwrap_or(0));
+            let matched = o.refresh_matched();
+            (matched < wanted).then(|| (o.topic.clone(), matched, wanted))
+        })
+    }
+
+    fn no_subscribers(&self, (topic, matched, wanted): (String, usize, usize)) -> RuntimeError {
+        RuntimeError::LiveNoSubscribers {
+            node: self.node_name.clone(),
+            topic,
+            matched,
+            wanted,
+            waited_ms: self.options.wait_for_subscribers_timeout_ms,
         }
+    }
+
+    /// Waits until each output has its wanted matched readers (a source node, before
+    /// it produces anything).
+    fn wait_for_subscribers(&mut self, stop: &AtomicBool) -> Result<(), RuntimeError> {
         let deadline =
             Instant::now() + Duration::from_millis(self.options.wait_for_subscribers_timeout_ms);
         loop {
-            let short = self
-                .outputs
-                .iter_mut()
-                .map(|o| (o.refresh_matched(), o.topic.as_str()))
-                .find(|(matched, _)| *matched < wanted)
-                .map(|(matched, topic)| (topic.to_string(), matched));
-            match short {
+            match self.subscribers_short() {
                 None => return Ok(()),
-                Some((topic, matched)) if Instant::now() >= deadline => {
-                    return Err(RuntimeError::LiveNoSubscribers {
-                        node: self.node_name.clone(),
-                        topic,
-                        matched,
-                        wanted,
-                        waited_ms: self.options.wait_for_subscribers_timeout_ms,
-                    })
-                }
+                Some(short) if Instant::now() >= deadline => return Err(self.no_subscribers(short)),
                 Some(_) if stop.load(Ordering::SeqCst) => return Ok(()),
                 Some(_) => std::thread::sleep(POLL_INTERVAL),
             }
         }
     }
 
-    /// A node with inputs: one loop over all readers, messages in arrival order.
+    /// A node with inputs: one loop over all readers, messages in arrival order (or,
+    /// with [`LiveOptions::stamp_order`], in the replay's order: [`StampMerge`]).
     ///
     /// RustDDS acknowledges a sample as soon as it is in the reader's cache, and that
     /// cache keeps only the newest RESOURCE_LIMITS max_samples samples (64 when unset)
@@ -782,7 +813,22 @@ impl Shell {
         let mut next_diagnostics = Instant::now();
         let mut next_close_check = Instant::now();
         let mut pending: ArrivalQueue<(usize, [u8; 16]), Arrival> = ArrivalQueue::new();
+        let mut merge = StampMerge::new(
+            self.inputs
+                .iter()
+                .map(|i| (i.topic.clone(), i.latched))
+                .collect(),
+        );
+        let mut waiting_since: Option<Instant> = None;
+        let mut last_arrival = Instant::now();
         let mut backlog_warn_bytes = INPUT_BACKLOG_WARN_BYTES;
+        let order_wait = Duration::from_millis(self.options.stamp_order_wait_ms);
+        // Like a source, a node publishes nothing before its outputs have their wanted
+        // readers (a volatile message sent earlier would never reach a late reader);
+        // what arrives meanwhile is taken and waits in the shell.
+        let mut gate_deadline = Some(
+            Instant::now() + Duration::from_millis(self.options.wait_for_subscribers_timeout_ms),
+        );
         loop {
             if stop.load(Ordering::SeqCst) {
                 return Ok(StopReason::Requested);
@@ -793,29 +839,96 @@ impl Shell {
                 self.publish_diagnostics();
                 next_diagnostics = now + Duration::from_millis(self.options.diagnostics_period_ms);
             }
-            self.take_arrivals(&mut pending);
-            if pending.bytes() >= backlog_warn_bytes {
+            if self.take_arrivals(&mut pending) > 0 {
+                last_arrival = now;
+            }
+            if self.options.stamp_order {
+                while let Some(arrival) = pending.pop() {
+                    let stamp_ns = self.arrival_stamp(&arrival);
+                    merge.push(arrival.port, stamp_ns, arrival.message.body.len(), arrival);
+                }
+            }
+            let waiting_bytes = pending.bytes() + merge.bytes();
+            if waiting_bytes >= backlog_warn_bytes {
                 self.logger.log(
                     LogLevel::Warn,
                     &format!(
-                        "{} message(s), {} bytes wait for the node: it is slower than its inputs",
-                        pending.len(),
-                        pending.bytes()
+                        "{} message(s), {waiting_bytes} bytes wait for the node: it is slower \
+                         than its inputs, or (stamp order) an input is silent",
+                        pending.len() + merge.len(),
                     ),
                 );
                 backlog_warn_bytes = backlog_warn_bytes.saturating_mul(2);
-            } else if pending.bytes() < INPUT_BACKLOG_WARN_BYTES / 2 {
+            } else if waiting_bytes < INPUT_BACKLOG_WARN_BYTES / 2 {
                 backlog_warn_bytes = INPUT_BACKLOG_WARN_BYTES;
             }
-            let Some(arrival) = pending.pop() else {
+            if let Some(deadline) = gate_deadline {
+                match self.subscribers_short() {
+                    None => gate_deadline = None,
+                    Some(short) if now >= deadline => return Err(self.no_subscribers(short)),
+                    Some(_) => {
+                        std::thread::sleep(POLL_INTERVAL);
+                        continue;
+                    }
+                }
+            }
+            let next = if self.options.stamp_order {
+                let give_up =
+                    waiting_since.is_some_and(|since| now.duration_since(since) >= order_wait);
+                match merge.pop(give_up) {
+                    MergeStep::Next { item, .. } => {
+                        if give_up {
+                            self.counters.count_drop("handled out of stamp order", 1);
+                            self.logger.log(
+                                LogLevel::Warn,
+                                &format!(
+                                    "an open input was silent for {} ms while others had \
+                                     messages waiting; {} handled out of stamp order",
+                                    order_wait.as_millis(),
+                                    self.inputs[item.port].topic
+                                ),
+                            );
+                        }
+                        waiting_since = None;
+                        Some(item)
+                    }
+                    MergeStep::Waiting { .. } => {
+                        waiting_since.get_or_insert(now);
+                        None
+                    }
+                    MergeStep::Empty => {
+                        waiting_since = None;
+                        None
+                    }
+                }
+            } else {
+                pending.pop()
+            };
+            let Some(arrival) = next else {
                 if self.options.exit_when_inputs_close && now >= next_close_check {
                     next_close_check = now + CLOSE_CHECK_INTERVAL;
-                    if self.inputs_closed() {
-                        // Anything that arrived between the last take and the check.
+                    let closed = self.inputs_closed();
+                    for (port, input) in self.inputs.iter().enumerate() {
+                        merge.set_closed(port, input.had_publisher && !input.present);
+                    }
+                    // A quiet moment too: discovery can lag behind the data it
+                    // announces, and no input is closed while samples still come.
+                    let quiet = now.duration_since(last_arrival) >= INPUTS_CLOSED_QUIET;
+                    if closed && quiet {
+                        // Anything that arrived between the last take and the check,
+                        // and whatever the merge still holds, in its order.
                         self.take_arrivals(&mut pending);
-                        if pending.is_empty() {
+                        if pending.is_empty() && merge.is_empty() {
                             return Ok(StopReason::InputsClosed);
                         }
+                        while let Some(arrival) = pending.pop() {
+                            let stamp_ns = self.arrival_stamp(&arrival);
+                            merge.push(arrival.port, stamp_ns, arrival.message.body.len(), arrival);
+                        }
+                        while let MergeStep::Next { item, .. } = merge.pop(true) {
+                            self.handle_arrival(node, item, stop);
+                        }
+                        continue;
                     }
                 }
                 if pending.is_empty() {
@@ -827,9 +940,20 @@ impl Shell {
         }
     }
 
+    /// The stamp an arrival will be handed with: its header's, else the latest seen.
+    fn arrival_stamp(&self, arrival: &Arrival) -> i64 {
+        if self.inputs[arrival.port].has_header {
+            let cdr = arrival.message.to_serialized();
+            beeline_msgs_stamp_ns(&cdr).unwrap_or(self.counters.latest_stamp_ns)
+        } else {
+            self.counters.latest_stamp_ns
+        }
+    }
+
     /// Takes what every reader has, up to a batch per reader so that one busy topic
     /// cannot starve the others.
-    fn take_arrivals(&mut self, pending: &mut ArrivalQueue<(usize, [u8; 16]), Arrival>) {
+    fn take_arrivals(&mut self, pending: &mut ArrivalQueue<(usize, [u8; 16]), Arrival>) -> usize {
+        let mut taken = 0;
         for (port, input) in self.inputs.iter_mut().enumerate() {
             input.reader.drain_read_notifications();
             for _ in 0..TAKE_BATCH {
@@ -844,6 +968,7 @@ impl Shell {
                             sequence: i64::from(change.sequence_number),
                             message: change.sample,
                         };
+                        taken += 1;
                         pending.push(
                             (port, arrival.writer),
                             change.receive_instant.to_ticks(),
@@ -863,6 +988,7 @@ impl Shell {
                 }
             }
         }
+        taken
     }
 
     fn handle_arrival(&mut self, node: &mut dyn Node, arrival: Arrival, stop: &AtomicBool) {
@@ -1039,6 +1165,7 @@ impl Shell {
                 .iter()
                 .any(|w| w.publication_topic_data.topic_name == input.dds_topic);
             input.had_publisher |= present;
+            input.present = present;
             all_closed &= input.had_publisher && !present;
         }
         all_closed
@@ -1195,6 +1322,10 @@ const STATUS_RESEND_INTERVAL: Duration = Duration::from_millis(500);
 
 /// How long the loop sleeps when nothing arrived (the latency it adds, at most).
 const POLL_INTERVAL: Duration = Duration::from_millis(1);
+/// How long no sample may have come before the inputs count as closed (see
+/// `drive_inputs`): discovery may announce a writer's departure, or list a new one,
+/// later than its samples arrive.
+const INPUTS_CLOSED_QUIET: Duration = Duration::from_millis(1000);
 /// How often the loop asks discovery whether the inputs' publishers are gone.
 const CLOSE_CHECK_INTERVAL: Duration = Duration::from_millis(200);
 /// At most this many messages are taken from one reader before the next is looked at.
