@@ -4,11 +4,15 @@
 use anyhow::{anyhow, bail, Context as _};
 use beeline_runtime::launch::{parse_ros_args, resolve_topic, LaunchPlan, NodeSpec};
 use beeline_runtime::live::{self, LiveOptions, ResolvedNames};
-use beeline_runtime::node::{NodeConfig, NodeRegistry};
+use beeline_runtime::node::{Durability, NodeConfig, NodeRegistry};
+use beeline_runtime::params::ParamValue;
+use beeline_runtime::replay::ReplayReport;
+use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The largest domain id ROS 2 accepts (ports must stay below 65535).
@@ -25,9 +29,14 @@ pub struct NodeArgs {
     /// fast as possible.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
-    /// A source node starts only when each output has this many matched subscribers.
+    /// The node publishes (a source: starts) only when each output has this many
+    /// matched subscribers.
     #[arg(long, default_value_t = 0)]
     pub wait_for_subscribers: usize,
+    /// `TOPIC=N`: output TOPIC needs N matched subscribers before the node publishes
+    /// (repeatable; the launcher gives each node its launch's subscriber counts).
+    #[arg(long = "wait-for", value_name = "TOPIC=N")]
+    pub wait_for: Vec<String>,
     /// Fail when the subscribers have not come after this long.
     #[arg(long, default_value_t = 30_000)]
     pub wait_for_subscribers_timeout_ms: u64,
@@ -43,6 +52,10 @@ pub struct NodeArgs {
     /// Keep running when the publishers of every input are gone (default: finish).
     #[arg(long)]
     pub keep_running: bool,
+    /// Hand inputs to the node as they arrive, not in the replay's stamp order
+    /// (latched inputs first, data inputs merged by stamp); for recorders.
+    #[arg(long)]
+    pub arrival_order: bool,
     /// `--ros-args -p name:=value -r from:=to --params-file F ...`
     #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
     pub ros_args: Vec<String>,
@@ -112,8 +125,19 @@ pub fn run_node(args: &NodeArgs, registry: &NodeRegistry) -> anyhow::Result<()> 
             .map(|s| resolve(s.name))
             .collect::<Result<_, _>>()?,
     };
+    let mut subscribers_wanted = BTreeMap::new();
+    for entry in &args.wait_for {
+        let parsed = entry
+            .split_once('=')
+            .and_then(|(topic, n)| Some((topic.to_string(), n.parse::<usize>().ok()?)));
+        let Some((topic, wanted)) = parsed else {
+            bail!("--wait-for {entry:?} must read TOPIC=N (N a count of subscribers)");
+        };
+        subscribers_wanted.insert(topic, wanted);
+    }
     let options = LiveOptions {
         domain_id: domain_id_from_env()?,
+        subscribers_wanted,
         speed: args.speed,
         diagnostics_period_ms: args.diagnostics_period_ms,
         ack_budget_bytes: args.ack_budget_bytes,
@@ -121,6 +145,7 @@ pub fn run_node(args: &NodeArgs, registry: &NodeRegistry) -> anyhow::Result<()> 
         wait_for_subscribers: args.wait_for_subscribers,
         wait_for_subscribers_timeout_ms: args.wait_for_subscribers_timeout_ms,
         exit_when_inputs_close: !args.keep_running,
+        stamp_order: !args.arrival_order,
         ..LiveOptions::default()
     };
     if !(options.speed.is_finite() && options.speed >= 0.0) {
@@ -148,21 +173,50 @@ pub fn run_node(args: &NodeArgs, registry: &NodeRegistry) -> anyhow::Result<()> 
     Ok(())
 }
 
-/// Starts every node of the launch file as a `beeline node` child process, prefixes
-/// their output lines with the node name, forwards SIGINT/SIGTERM, and stops all of
-/// them with an error as soon as one fails.
-pub fn run_launch(args: &LaunchArgs, registry: &NodeRegistry) -> anyhow::Result<()> {
-    let launch_args = args
-        .args
+/// The `name:=value` launch arguments of the command line.
+pub fn parse_launch_args(args: &LaunchArgs) -> anyhow::Result<Vec<(String, String)>> {
+    args.args
         .iter()
         .map(|a| {
             a.split_once(":=")
                 .map(|(k, v)| (k.to_string(), v.to_string()))
                 .ok_or_else(|| anyhow!("launch argument {a:?} must read name:=value"))
         })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .collect()
+}
+
+/// What a launch that ended without error did.
+#[derive(Debug)]
+pub struct LaunchRun {
+    /// The nodes as started (with what the launcher added).
+    pub specs: Vec<NodeSpec>,
+    /// The nodes' drops and lost messages from their `summary` lines (run.json's
+    /// `dropped`: node → reason → count).
+    pub report: ReplayReport,
+    /// Whether it ended on SIGINT/SIGTERM rather than by the graph finishing.
+    pub requested: bool,
+}
+
+/// Starts every node of the launch file as a `beeline node` child process, prefixes
+/// their output lines with the node name, forwards SIGINT/SIGTERM, and stops all of
+/// them with an error as soon as one fails.
+///
+/// What the launcher adds to the file's nodes (see the README, "Live graph"; the
+/// `session:=` expansion is `live_session`'s, in the beeline binary):
+/// - a declared `speed` argument is passed to every node as `--speed` (sources pace
+///   their stamps at speed × real time; other nodes ignore it).
+/// - a node publishes (a source: starts) only once each of its outputs has as many
+///   matched subscribers as the launch has subscribers of it (`--wait-for`), so that
+///   no reader that starts late misses a message.
+/// - a recorder node without `topics` records every topic of the other nodes, and
+///   gets `--arrival-order`.
+pub fn launch(
+    args: &LaunchArgs,
+    launch_args: &[(String, String)],
+    registry: &NodeRegistry,
+) -> anyhow::Result<LaunchRun> {
     let env = |name: &str| std::env::var(name).ok();
-    let plan = LaunchPlan::load(&args.file, &launch_args, &env)?;
+    let plan = LaunchPlan::load(&args.file, launch_args, &env)?;
     let known = registry.executables();
     for spec in &plan.nodes {
         if !known.contains(&(spec.pkg.clone(), spec.exec.clone())) {
@@ -180,11 +234,41 @@ pub fn run_launch(args: &LaunchArgs, registry: &NodeRegistry) -> anyhow::Result<
             );
         }
     }
+    let speed = plan
+        .args
+        .iter()
+        .rev()
+        .find(|a| a.name == "speed")
+        .map(|a| a.value.clone());
+    let wiring = graph_wiring(&plan, registry);
+    let mut specs = plan.nodes.clone();
+    for (index, spec) in specs.iter_mut().enumerate() {
+        if is_recorder(spec) && spec.params.get("topics").is_none() {
+            fill_recorder_topics(spec, &wiring);
+        }
+        let has = |spec: &NodeSpec, flag: &str| spec.args.iter().any(|a| a == flag);
+        let mut shell = Vec::new();
+        if let Some(speed) = speed.as_ref().filter(|_| !has(spec, "--speed")) {
+            shell.extend(["--speed".to_string(), speed.clone()]);
+        }
+        if is_recorder(spec) && !has(spec, "--arrival-order") {
+            shell.push("--arrival-order".to_string());
+        }
+        if !has(spec, "--wait-for-subscribers") {
+            for (topic, wanted) in wiring.subscribers_wanted(index) {
+                shell.push(format!("--wait-for={topic}={wanted}"));
+            }
+        }
+        shell.append(&mut spec.args);
+        spec.args = shell;
+    }
+
     let stop = live::install_stop_signals()?;
     let exe = std::env::current_exe().context("cannot find the beeline executable")?;
+    let summaries = SummaryLines::default();
     let mut children: Vec<LaunchedNode> = Vec::new();
-    for spec in &plan.nodes {
-        match LaunchedNode::spawn(&exe, spec) {
+    for spec in &specs {
+        match LaunchedNode::spawn(&exe, spec, &summaries) {
             Ok(child) => children.push(child),
             Err(e) => {
                 stop_all(&mut children, Duration::from_millis(args.stop_timeout_ms));
@@ -193,8 +277,165 @@ pub fn run_launch(args: &LaunchArgs, registry: &NodeRegistry) -> anyhow::Result<
         }
     }
     let outcome = supervise(&mut children, &stop);
+    let requested = stop.load(Ordering::SeqCst);
     stop_all(&mut children, Duration::from_millis(args.stop_timeout_ms));
-    outcome
+    outcome?;
+    Ok(LaunchRun {
+        specs,
+        report: summaries.report(),
+        requested,
+    })
+}
+
+/// Whether `spec` is a `beeline_runtime/recorder`.
+pub fn is_recorder(spec: &NodeSpec) -> bool {
+    spec.pkg == live::recorder::RECORDER_PACKAGE && spec.exec == live::recorder::RECORDER_EXEC
+}
+
+/// The topics of a launch's nodes, as far as the launcher can build them.
+#[derive(Debug, Default)]
+struct Wiring {
+    /// Per node of the plan: its resolved output topics (None: not built here).
+    outputs: Vec<Option<Vec<String>>>,
+    /// Topic → (type name, latched).
+    types: BTreeMap<String, (String, bool)>,
+    /// Topic → subscribers among the launch's nodes (a recorder without `topics`
+    /// subscribes to every topic).
+    subscribers: BTreeMap<String, usize>,
+}
+
+impl Wiring {
+    /// (output topic, subscribers in the launch) of node `index`, for the topics
+    /// someone in the launch listens to.
+    fn subscribers_wanted(&self, index: usize) -> Vec<(String, usize)> {
+        let Some(Some(outputs)) = self.outputs.get(index) else {
+            return Vec::new();
+        };
+        outputs
+            .iter()
+            .filter_map(|t| Some((t.clone(), self.subscribers.get(t).copied()?)))
+            .filter(|(_, wanted)| *wanted > 0)
+            .collect()
+    }
+}
+
+/// Builds every node of `plan` (as its own process will) to learn its topics. A node
+/// that fails to build is left out here: its own process then fails at start-up with
+/// that error and stops the launch.
+fn graph_wiring(plan: &LaunchPlan, registry: &NodeRegistry) -> Wiring {
+    let mut wiring = Wiring::default();
+    let mut recorders_of_all = 0;
+    for spec in &plan.nodes {
+        if is_recorder(spec) && spec.params.get("topics").is_none() {
+            recorders_of_all += 1;
+            wiring.outputs.push(None);
+            continue;
+        }
+        let config = NodeConfig {
+            name: spec.name.clone(),
+            namespace: spec.namespace.clone(),
+            params: spec.params.clone(),
+        };
+        let Ok(node) = registry.build(&spec.pkg, &spec.exec, &config) else {
+            wiring.outputs.push(None);
+            continue;
+        };
+        let resolve =
+            |topic: &str| resolve_topic(topic, &spec.namespace, &spec.name, &spec.remaps).ok();
+        let mut outputs = Vec::new();
+        for port in node.outputs() {
+            if let Some(topic) = resolve(port.topic) {
+                let latched = port.durability == Durability::TransientLocal;
+                wiring
+                    .types
+                    .insert(topic.clone(), (port.message.type_name.to_string(), latched));
+                outputs.push(topic);
+            }
+        }
+        for port in node.inputs() {
+            if let Some(topic) = resolve(port.topic) {
+                *wiring.subscribers.entry(topic).or_insert(0) += 1;
+            }
+        }
+        wiring.outputs.push(Some(outputs));
+    }
+    for topic in wiring.types.keys() {
+        *wiring.subscribers.entry(topic.clone()).or_insert(0) += recorders_of_all;
+    }
+    wiring
+}
+
+/// Gives a recorder without `topics` every published topic of the launch.
+fn fill_recorder_topics(spec: &mut NodeSpec, wiring: &Wiring) {
+    let topics: Vec<String> = wiring.types.keys().cloned().collect();
+    let types: Vec<String> = wiring.types.values().map(|(t, _)| t.clone()).collect();
+    let latched: Vec<String> = wiring
+        .types
+        .iter()
+        .filter(|(_, (_, latched))| *latched)
+        .map(|(topic, _)| topic.clone())
+        .collect();
+    spec.params
+        .insert("topics", ParamValue::StringArray(topics));
+    spec.params.insert("types", ParamValue::StringArray(types));
+    spec.params
+        .insert("latched_topics", ParamValue::StringArray(latched));
+}
+
+/// The `summary` lines the nodes printed, collected by the output relays.
+#[derive(Debug, Default, Clone)]
+struct SummaryLines {
+    lines: Arc<Mutex<Vec<(String, String)>>>,
+}
+
+impl SummaryLines {
+    fn push(&self, node: &str, line: &str) {
+        if line.starts_with("summary ") {
+            if let Ok(mut lines) = self.lines.lock() {
+                lines.push((node.to_string(), line.to_string()));
+            }
+        }
+    }
+
+    /// The nodes' drops, and every sequence gap a node saw on an input, as run.json
+    /// reports them (`dropped`: node → reason → count).
+    fn report(&self) -> ReplayReport {
+        let mut report = ReplayReport::default();
+        let lines = self.lines.lock().map(|l| l.clone()).unwrap_or_default();
+        for (node, line) in lines {
+            let field = |key: &str| {
+                line.split_whitespace()
+                    .find_map(|f| f.strip_prefix(key))
+                    .map(str::to_string)
+            };
+            let count = field("count=").and_then(|c| c.parse::<u64>().ok());
+            if let (Some(rest), Some(count)) = (line.strip_prefix("summary drop="), count) {
+                let reason = rest
+                    .rsplit_once(" count=")
+                    .map_or(rest, |(r, _)| r)
+                    .trim_matches('"')
+                    .to_string();
+                *report
+                    .dropped
+                    .entry(node.clone())
+                    .or_default()
+                    .entry(reason)
+                    .or_insert(0) += count;
+            }
+            let lost = field("lost=").and_then(|c| c.parse::<u64>().ok());
+            if let (Some(topic), Some(lost)) = (field("topic="), lost) {
+                if lost > 0 {
+                    *report
+                        .dropped
+                        .entry(node.clone())
+                        .or_default()
+                        .entry(format!("messages lost on {topic}"))
+                        .or_insert(0) += lost;
+                }
+            }
+        }
+        report
+    }
 }
 
 struct LaunchedNode {
@@ -205,7 +446,11 @@ struct LaunchedNode {
 }
 
 impl LaunchedNode {
-    fn spawn(exe: &std::path::Path, spec: &NodeSpec) -> anyhow::Result<LaunchedNode> {
+    fn spawn(
+        exe: &std::path::Path,
+        spec: &NodeSpec,
+        summaries: &SummaryLines,
+    ) -> anyhow::Result<LaunchedNode> {
         let name = spec.fully_qualified_name();
         let mut command = Command::new(exe);
         command
@@ -222,10 +467,10 @@ impl LaunchedNode {
             .with_context(|| format!("cannot start node {name} ({})", exe.display()))?;
         let mut relays = Vec::new();
         if let Some(stdout) = child.stdout.take() {
-            relays.push(relay(stdout, name.clone(), false));
+            relays.push(relay(stdout, name.clone(), Some(summaries.clone())));
         }
         if let Some(stderr) = child.stderr.take() {
-            relays.push(relay(stderr, name.clone(), true));
+            relays.push(relay(stderr, name.clone(), None));
         }
         Ok(LaunchedNode {
             name,
@@ -258,19 +503,22 @@ impl LaunchedNode {
     }
 }
 
-/// Copies `from` line by line to our stdout/stderr, each line prefixed `[node] `.
+/// Copies `from` line by line to our stdout (with `summaries`: the node's stdout,
+/// whose `summary` lines are also collected) or stderr, each line prefixed `[node] `.
 fn relay(
     from: impl Read + Send + 'static,
     node: String,
-    to_stderr: bool,
+    summaries: Option<SummaryLines>,
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(from).lines() {
             let Ok(line) = line else { break };
-            if to_stderr {
-                eprintln!("[{node}] {line}");
-            } else {
-                println!("[{node}] {line}");
+            match &summaries {
+                Some(summaries) => {
+                    summaries.push(&node, &line);
+                    println!("[{node}] {line}");
+                }
+                None => eprintln!("[{node}] {line}"),
             }
         }
     })

@@ -11,6 +11,7 @@ mod cmd_score;
 mod cmd_sim;
 mod cmd_visits;
 mod export;
+mod live_session;
 mod progress;
 mod registry;
 mod session;
@@ -71,7 +72,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Bag(command) => cmd_bag::run(command, &registry),
         Command::Events(command) => cmd_events::run(command),
-        Command::Launch(args) => cmd_live::run_launch(&args, &registry),
+        Command::Launch(args) => live_session::run(&args, &registry),
         Command::Node(args) => cmd_live::run_node(&args, &registry),
         Command::Replay(args) => cmd_replay::run(&args, &registry),
         Command::Sim(args) => cmd_sim::run_sim(&args),
