@@ -1,0 +1,259 @@
+//! Live = replay: the small simulated session (`beeline sim --preset small --seed 1`)
+//! through `beeline launch launch_yaml/live.launch.yaml` (every stage its own process
+//! over DDS, drivers at SPEED × real time, a recorder of every topic) gives the same
+//! trajectories.csv and visits.csv as `beeline run` (the in-process replay).
+//!
+//! Why equality can hold at all: the live shell hands each node its inputs in the
+//! replay's order (latched inputs first, data inputs merged by stamp once every open
+//! input has a message waiting; `LiveOptions::stamp_order`), so every stage sees the
+//! same messages in the same order as in the replay. What the test allows is only the
+//! CSV's printing: see `CSV_TOLERANCE`. It also checks that nothing was lost or handled
+//! out of order (run.json's `dropped`), and that rosbags reads the recorder's bag with
+//! the same counts as our reader.
+//!
+//! A `harness = false` test like live_launch: it re-executes itself in a private
+//! network namespace (multicast loopback), then runs the real `beeline` binary. The
+//! simulated session is cached under the target directory, keyed by the binary.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (house rules)
+#![forbid(unsafe_code)]
+
+#[path = "live_support.rs"]
+mod live_support;
+
+use live_support::{TestProcess, IN_NETNS};
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+use std::time::Duration;
+
+/// Drivers publish at this multiple of real time: the session's 6 s of calibration
+/// (which runs beside the 4 s measurement) then takes 1.5 s, and the 16 processes on
+/// CI's 2 cores still keep up (the shell waits for acknowledgements, so a slow reader
+/// slows its writer down instead of losing messages).
+const SPEED: &str = "4";
+/// Bound on the live run (measured: well under a minute on 2 busy cores).
+const LIVE_TIMEOUT: Duration = Duration::from_secs(240);
+/// trajectories.csv and visits.csv print 6 decimals; the same computation on the same
+/// inputs prints the same digits, so this only allows a last-digit rounding flip
+/// (1e-6) from a different summation order, with margin for the float parse.
+const CSV_TOLERANCE: f64 = 1.5e-6;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    if std::env::var_os(IN_NETNS).is_none() {
+        return live_support::reexec_in_netns("live_pipeline", &args);
+    }
+    live_support::run_scenarios(&[("live_equals_replay", live_equals_replay)])
+}
+
+fn beeline() -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_beeline"));
+    command.env_remove("ROS_DOMAIN_ID");
+    command
+}
+
+fn run_checked(what: &str, mut command: Command) -> Result<String, String> {
+    let output = command.output().map_err(|e| format!("{what}: {e}"))?;
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    if output.status.success() {
+        Ok(stdout)
+    } else {
+        Err(format!(
+            "{what} failed ({})\n--- stdout\n{stdout}\n--- stderr\n{}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr)
+        ))
+    }
+}
+
+/// The small seed-1 session, simulated once per build of the binary and kept under the
+/// target directory (the sim takes longer than the replay).
+fn cached_session() -> Result<PathBuf, String> {
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_beeline"));
+    let meta = std::fs::metadata(&exe).map_err(|e| format!("{}: {e}", exe.display()))?;
+    let built = meta
+        .modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_secs());
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("live_pipeline_small_seed1_{}_{built}", meta.len()));
+    let yaml = cache.join("session.yaml");
+    if yaml.exists() {
+        return Ok(yaml);
+    }
+    let partial = cache.with_extension(format!("partial{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&partial);
+    let mut sim = beeline();
+    sim.args(["sim", "--seed", "1", "--preset", "small", "--out"])
+        .arg(&partial);
+    run_checked("beeline sim", sim)?;
+    // Another test process may have won the race; either copy is the same session.
+    if std::fs::rename(&partial, &cache).is_err() {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
+    Ok(yaml)
+}
+
+/// One row of a result CSV: its id columns and its numeric columns.
+type CsvRow = (Vec<String>, Vec<f64>);
+
+/// The rows of a result CSV, comments and header skipped.
+fn csv_rows(path: &Path, id_columns: usize) -> Result<Vec<CsvRow>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rows = Vec::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        let ids = fields[..id_columns.min(fields.len())]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let values = fields[id_columns.min(fields.len())..]
+            .iter()
+            .map(|v| {
+                v.parse::<f64>()
+                    .map_err(|e| format!("{}: {v:?}: {e}", path.display()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        rows.push((ids, values));
+    }
+    Ok(rows)
+}
+
+/// The first difference between the live and the replay CSV `name` beyond
+/// `CSV_TOLERANCE`, if any.
+fn compare_csv(live: &Path, replay: &Path, name: &str, id_columns: usize) -> Result<(), String> {
+    let a = csv_rows(&live.join(name), id_columns)?;
+    let b = csv_rows(&replay.join(name), id_columns)?;
+    if a.len() != b.len() {
+        return Err(format!(
+            "{name}: live has {} rows, replay {}",
+            a.len(),
+            b.len()
+        ));
+    }
+    for (row, ((ids_a, va), (ids_b, vb))) in a.iter().zip(&b).enumerate() {
+        if ids_a != ids_b || va.len() != vb.len() {
+            return Err(format!(
+                "{name} row {row}: live {ids_a:?} {va:?}, replay {ids_b:?} {vb:?}"
+            ));
+        }
+        if let Some((x, y)) = va
+            .iter()
+            .zip(vb)
+            .find(|(x, y)| (**x - **y).abs() > CSV_TOLERANCE)
+        {
+            return Err(format!(
+                "{name} row {row} ({ids_a:?}): live {x} vs replay {y}, beyond {CSV_TOLERANCE}"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Messages per topic of `bag` as rosbags reads it (`None` without the test Python).
+fn rosbags_counts(bag: &Path) -> Result<Option<String>, String> {
+    let python = std::env::var_os("BEELINE_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python")
+        });
+    let script = "import sys\n\
+                  from rosbags.rosbag2 import Reader\n\
+                  with Reader(sys.argv[1]) as r:\n\
+                  \x20   for c in sorted(r.connections, key=lambda c: c.topic):\n\
+                  \x20       print(c.topic, c.msgcount)\n";
+    let output = Command::new(&python).args(["-c", script]).arg(bag).output();
+    match output {
+        Ok(o) if o.status.success() => Ok(Some(String::from_utf8_lossy(&o.stdout).into_owned())),
+        Ok(o) => Err(format!(
+            "rosbags could not read {}: {}",
+            bag.display(),
+            String::from_utf8_lossy(&o.stderr)
+        )),
+        Err(_) if std::env::var("BEELINE_ALLOW_MISSING_PY").as_deref() == Ok("1") => Ok(None),
+        Err(e) => Err(format!(
+            "cannot run {} (set up the test Python, or BEELINE_ALLOW_MISSING_PY=1): {e}",
+            python.display()
+        )),
+    }
+}
+
+/// Messages per topic of `bag` as `beeline bag info` lists them, in the same layout.
+fn our_counts(bag: &Path) -> Result<String, String> {
+    let mut info = beeline();
+    info.args(["bag", "info"]).arg(bag);
+    let text = run_checked("beeline bag info", info)?;
+    let mut lines: Vec<String> = text
+        .lines()
+        .filter(|l| l.starts_with('/'))
+        .filter_map(|l| {
+            let fields: Vec<&str> = l.split_whitespace().collect();
+            Some(format!("{} {}", fields.first()?, fields.get(2)?))
+        })
+        .collect();
+    lines.sort();
+    Ok(lines.iter().map(|l| format!("{l}\n")).collect())
+}
+
+fn live_equals_replay() -> Result<(), String> {
+    let session = cached_session()?;
+    let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let replay = dir.path().join("replay");
+    let live = dir.path().join("live");
+    let mut run = beeline();
+    run.arg("run").arg(&session).arg("--out").arg(&replay);
+    run_checked("beeline run", run)?;
+
+    let launch_file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../launch_yaml/live.launch.yaml");
+    let mut command = beeline();
+    command
+        .arg("launch")
+        .arg(&launch_file)
+        .arg(format!("session:={}", session.display()))
+        .arg(format!("out:={}", live.display()))
+        .arg(format!("speed:={SPEED}"));
+    let (ok, out, err) = TestProcess::spawn("beeline launch", command)?.wait(LIVE_TIMEOUT)?;
+    let context = || {
+        format!(
+            "--- stdout (tail)\n{}\n--- stderr (tail)\n{}",
+            tail(&out),
+            tail(&err)
+        )
+    };
+    if !ok {
+        return Err(format!("the live launch failed\n{}", context()));
+    }
+    compare_csv(&live, &replay, "trajectories.csv", 1)
+        .map_err(|e| format!("{e}\n{}", context()))?;
+    compare_csv(&live, &replay, "visits.csv", 2).map_err(|e| format!("{e}\n{}", context()))?;
+    let trajectories = csv_rows(&replay.join("trajectories.csv"), 1)?;
+    if trajectories.is_empty() {
+        return Err("the replay found no trajectory: nothing was compared".to_string());
+    }
+
+    // Nothing lost between the processes, nothing handled out of stamp order.
+    let run_json = std::fs::read_to_string(live.join("run.json")).map_err(|e| e.to_string())?;
+    for bad in ["messages lost on", "handled out of stamp order"] {
+        if run_json.contains(bad) {
+            return Err(format!("live run.json reports \"{bad}\":\n{run_json}"));
+        }
+    }
+
+    // The recorder's bag: rosbags and our reader agree on every topic's count.
+    let recording = live.join("recording");
+    let ours = our_counts(&recording)?;
+    if let Some(theirs) = rosbags_counts(&recording)? {
+        if theirs != ours {
+            return Err(format!(
+                "rosbags counts differ from ours\n--- rosbags\n{theirs}--- beeline\n{ours}"
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn tail(text: &str) -> String {
+    let lines: Vec<&str> = text.lines().collect();
+    lines[lines.len().saturating_sub(60)..].join("\n")
+}
