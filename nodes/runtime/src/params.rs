@@ -189,8 +189,28 @@ fn double_text(d: f64) -> String {
     }
 }
 
+/// YAML-quotes `s` so that it reads back unchanged: single quotes, or double quotes with
+/// escapes when `s` holds a control character (YAML folds a line break inside single
+/// quotes into a space; found by fuzz/params_yaml).
 fn single_quoted(s: &str) -> String {
-    format!("'{}'", s.replace('\'', "''"))
+    if !s.chars().any(char::is_control) {
+        return format!("'{}'", s.replace('\'', "''"));
+    }
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\u{:04x}", u32::from(c))),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
 }
 
 fn string_text(s: &str) -> String {

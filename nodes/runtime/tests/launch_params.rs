@@ -574,6 +574,11 @@ fn values_print_back_to_themselves() {
         s("plain_text"),
         ParamValue::DoubleArray(vec![0.5, 3.0]),
         ParamValue::StringArray(vec!["1".into(), "x, y".into()]),
+        // Line breaks and other control characters (fuzz/params_yaml: YAML folded the
+        // line break of a quoted string into a space).
+        s("0.5\nmin_mi"),
+        s("tab\there \"quoted\" back\\slash\r\u{1}"),
+        ParamValue::StringArray(vec!["a\nb".into(), "it's".into()]),
     ];
     for value in values {
         let text = value.to_arg_string();
