@@ -1,6 +1,7 @@
 //! MCAP bag reader: any bytes, written to a file on tmpfs (the reader works on files),
-//! give a bag or an error, never a panic. Every message of an opened bag is read: its
-//! topic index is in range, and the reader yields no more messages than it counted.
+//! give a bag or an error, never a panic. Every message of an opened bag is read and its
+//! topic index is in range. (The reader's message counts come from the file's summary
+//! when it has one, which a damaged file may state wrongly: they are not checked.)
 #![no_main]
 
 use beeline_runtime::bag::BagReader;
@@ -30,15 +31,11 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     let topics = reader.topics().len();
-    let counted = reader.message_count();
-    let mut read = 0u64;
     for message in reader.messages() {
         let Ok(message) = message else {
             break;
         };
         assert!(message.topic < topics, "topic {} of {topics}", message.topic);
-        read += 1;
     }
-    assert!(read <= counted, "read {read} messages, the index counted {counted}");
     let _ = reader.summary();
 });
