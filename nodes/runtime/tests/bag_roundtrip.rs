@@ -463,3 +463,21 @@ fn a_corrupt_record_length_inside_a_chunk_is_an_error_not_a_panic() {
         .expect("the damage is reported as an error or a warning");
     assert!(reason.contains("mcap_bag_crash_b466fe8e"), "{reason}");
 }
+
+#[test]
+fn message_counts_of_a_damaged_summary_do_not_overflow() {
+    // fuzz/mcap_bag: a summary whose per-channel counts add past u64::MAX made the
+    // reader's count addition overflow (a panic in debug builds).
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/fuzz/mcap_bag_count_overflow.mcap");
+    if let Ok(reader) = BagReader::open(&file) {
+        let total = reader.message_count();
+        assert!(reader.topics().iter().all(|t| t.message_count <= total));
+        for message in reader.messages() {
+            if message.is_err() {
+                break;
+            }
+        }
+        let _ = reader.summary();
+    }
+}

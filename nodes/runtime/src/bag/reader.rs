@@ -622,9 +622,12 @@ impl BagReader {
                     reader.topic_names.push(Arc::from(channel.topic.as_str()));
                     reader.topics.len() - 1
                 });
+                // Counts may come from a damaged summary: they must not overflow
+                // (fuzz/mcap_bag).
                 let count = contents.counts.get(&channel_id).copied().unwrap_or(0);
-                reader.topics[index].message_count += count;
-                file_messages += count;
+                let topic = &mut reader.topics[index];
+                topic.message_count = topic.message_count.saturating_add(count);
+                file_messages = u64::saturating_add(file_messages, count);
                 channel_topics.insert(channel_id, index);
             }
             if let Some((start, end)) = contents.time_range_ns {
@@ -673,7 +676,9 @@ impl BagReader {
 
     /// Readable messages in the whole bag.
     pub fn message_count(&self) -> u64 {
-        self.topics.iter().map(|t| t.message_count).sum()
+        self.topics
+            .iter()
+            .fold(0u64, |sum, t| sum.saturating_add(t.message_count))
     }
 
     /// Log time of the first message (ns), `None` for an empty bag.
