@@ -229,6 +229,8 @@ struct MergePort<T> {
     latched: bool,
     seen: bool,
     closed: bool,
+    /// Not waited for until its next message (the shell gave up on it).
+    given_up: bool,
     queue: VecDeque<(i64, usize, T)>,
 }
 
@@ -254,6 +256,7 @@ impl<T> StampMerge<T> {
                     latched,
                     seen: false,
                     closed: false,
+                    given_up: false,
                     queue: VecDeque::new(),
                 })
                 .collect(),
@@ -269,6 +272,7 @@ impl<T> StampMerge<T> {
             return false;
         };
         entry.seen = true;
+        entry.given_up = false;
         entry.queue.push_back((stamp_ns, bytes, item));
         self.len += 1;
         self.bytes = self.bytes.saturating_add(bytes);
@@ -279,6 +283,14 @@ impl<T> StampMerge<T> {
     pub fn set_closed(&mut self, port: usize, closed: bool) {
         if let Some(entry) = self.ports.get_mut(port) {
             entry.closed = closed;
+        }
+    }
+
+    /// Stops waiting for input `port` until its next message comes (the shell calls
+    /// this when it has waited too long for a silent input).
+    pub fn stop_waiting_for(&mut self, port: usize) {
+        if let Some(entry) = self.ports.get_mut(port) {
+            entry.given_up = true;
         }
     }
 
@@ -295,10 +307,9 @@ impl<T> StampMerge<T> {
         let chosen = match latched_head {
             Some(port) => port,
             None => {
-                let waiting_for = self
-                    .ports
-                    .iter()
-                    .position(|p| p.queue.is_empty() && !p.closed && (!p.latched || !p.seen));
+                let waiting_for = self.ports.iter().position(|p| {
+                    p.queue.is_empty() && !p.closed && !p.given_up && (!p.latched || !p.seen)
+                });
                 match waiting_for {
                     Some(port) if !give_up => return MergeStep::Waiting { port },
                     _ => {}
@@ -543,6 +554,26 @@ mod tests {
                 item: "b7"
             }
         );
+        // Given up on /a: /b flows without it, until /a speaks again.
+        merge.stop_waiting_for(1);
+        merge.push(0, 8, 1, "b8");
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 0,
+                item: "b8"
+            }
+        );
+        merge.push(1, 9, 1, "a9");
+        merge.push(0, 10, 1, "b10");
+        assert_eq!(
+            merge.pop(false),
+            MergeStep::Next {
+                port: 1,
+                item: "a9"
+            }
+        );
+        assert_eq!(merge.pop(false), MergeStep::Waiting { port: 1 });
         // A message pushed on an unknown port is refused.
         assert!(!merge.push(9, 1, 1, "x"));
     }

@@ -91,7 +91,8 @@ pub struct LiveOptions {
     pub stamp_order: bool,
     /// With `stamp_order`, how long an open input may stay silent while others have
     /// messages waiting before they are handed out of stamp order (counted as the drop
-    /// reason "handled out of stamp order").
+    /// reason "stopped waiting for a silent input"; it is waited for again once it
+    /// speaks).
     pub stamp_order_wait_ms: u64,
     /// Per output topic: how many matched subscribers it needs before the node
     /// publishes (or a source produces) anything; the larger of this and
@@ -873,27 +874,29 @@ impl Shell {
                 }
             }
             let next = if self.options.stamp_order {
-                let give_up =
-                    waiting_since.is_some_and(|since| now.duration_since(since) >= order_wait);
-                match merge.pop(give_up) {
+                match merge.pop(false) {
                     MergeStep::Next { item, .. } => {
-                        if give_up {
-                            self.counters.count_drop("handled out of stamp order", 1);
-                            self.logger.log(
-                                LogLevel::Warn,
-                                &format!(
-                                    "an open input was silent for {} ms while others had \
-                                     messages waiting; {} handled out of stamp order",
-                                    order_wait.as_millis(),
-                                    self.inputs[item.port].topic
-                                ),
-                            );
-                        }
                         waiting_since = None;
                         Some(item)
                     }
-                    MergeStep::Waiting { .. } => {
-                        waiting_since.get_or_insert(now);
+                    MergeStep::Waiting { port } => {
+                        let since = *waiting_since.get_or_insert(now);
+                        if now.duration_since(since) >= order_wait {
+                            // Stop waiting for it until it speaks again.
+                            merge.stop_waiting_for(port);
+                            waiting_since = None;
+                            self.counters
+                                .count_drop("stopped waiting for a silent input", 1);
+                            self.logger.log(
+                                LogLevel::Warn,
+                                &format!(
+                                    "{} was silent for {} ms while other inputs had messages \
+                                     waiting; they go on without it (out of stamp order)",
+                                    self.inputs[port].topic,
+                                    order_wait.as_millis()
+                                ),
+                            );
+                        }
                         None
                     }
                     MergeStep::Empty => {
