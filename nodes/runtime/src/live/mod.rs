@@ -344,10 +344,11 @@ impl OutputWriter {
     }
 }
 
+type InputDataReader = SimpleDataReader<RawCdr, RawCdrAdapter>;
+
 struct InputReader {
     topic: String,
     dds_topic: String,
-    reader: SimpleDataReader<RawCdr, RawCdrAdapter>,
     had_publisher: bool,
     /// Whether discovery listed a publisher at the last check.
     present: bool,
@@ -355,6 +356,118 @@ struct InputReader {
     latched: bool,
     /// Whether the message type starts with a `std_msgs/Header` (the stamp source).
     has_header: bool,
+}
+
+/// What the taker thread hands the shell's loop: a sample taken from input `port`
+/// (with its receive time, for [`ArrivalQueue`]), or why one could not be taken.
+enum Taken {
+    Sample {
+        received_ticks: u64,
+        arrival: Arrival,
+    },
+    Undecodable {
+        port: usize,
+        reason: String,
+    },
+}
+
+/// The thread that takes every input reader's samples as soon as they come, whatever
+/// the node is doing.
+///
+/// Why a thread: RustDDS acknowledges a sample as soon as it is in the reader's topic
+/// cache, and evicts the oldest beyond RESOURCE_LIMITS max_samples whether or not it
+/// was taken; and a departed writer's untaken samples are forgotten. A loop that takes
+/// only between two messages it hands the node therefore loses whatever the cache
+/// cannot hold while one slow message is handled (stereo_depth in a debug build spends
+/// seconds on one packet while its inputs come at thousands per second), and the
+/// writer, acknowledged, never slows down. Taking on this thread keeps the cache nearly
+/// empty; the samples wait in the shell (unbounded, logged when large) instead.
+struct InputTaker {
+    stop: Arc<AtomicBool>,
+    samples: std::sync::mpsc::Receiver<Taken>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl InputTaker {
+    fn start(readers: Vec<InputDataReader>, node: &str) -> Result<InputTaker, RuntimeError> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (sender, samples) = std::sync::mpsc::channel();
+        let thread_stop = Arc::clone(&stop);
+        let thread = std::thread::Builder::new()
+            .name("input-taker".to_string())
+            .spawn(move || take_until_stopped(&readers, &sender, &thread_stop))
+            .map_err(|source| RuntimeError::LiveDds {
+                node: node.to_string(),
+                what: "input taker thread".to_string(),
+                reason: source.to_string(),
+            })?;
+        Ok(InputTaker {
+            stop,
+            samples,
+            thread: Some(thread),
+        })
+    }
+
+    /// Stops the thread, which deletes the readers (the participant must still run).
+    fn stop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(thread) = self.thread.take() {
+            if thread.join().is_err() {
+                eprintln!("[ERROR] input taker thread panicked");
+            }
+        }
+    }
+}
+
+impl Drop for InputTaker {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// The taker thread's loop (see [`InputTaker`]): every reader in turn, up to a batch
+/// each so that one busy topic cannot starve the others, until `stop` is set or the
+/// shell's end of the channel is gone.
+fn take_until_stopped(
+    readers: &[InputDataReader],
+    sender: &std::sync::mpsc::Sender<Taken>,
+    stop: &AtomicBool,
+) {
+    while !stop.load(Ordering::SeqCst) {
+        let mut taken = 0;
+        for (port, reader) in readers.iter().enumerate() {
+            reader.drain_read_notifications();
+            for _ in 0..TAKE_BATCH {
+                let item = match reader.try_take_one() {
+                    Ok(Some(change)) => Taken::Sample {
+                        received_ticks: change.receive_instant.to_ticks(),
+                        arrival: Arrival {
+                            port,
+                            writer: guid_bytes(change.writer_guid),
+                            sequence: i64::from(change.sequence_number),
+                            message: change.sample,
+                        },
+                    },
+                    Ok(None) => break,
+                    Err(e) => Taken::Undecodable {
+                        port,
+                        reason: e.to_string(),
+                    },
+                };
+                let undecodable = matches!(item, Taken::Undecodable { .. });
+                if sender.send(item).is_err() {
+                    return;
+                }
+                taken += 1;
+                if undecodable {
+                    break;
+                }
+            }
+        }
+        if taken == 0 {
+            std::thread::sleep(POLL_INTERVAL);
+        }
+    }
 }
 
 /// One received message, before it is handed to the node.
@@ -372,6 +485,9 @@ struct Shell {
     logger: Logger,
     node_name: String,
     inputs: Vec<InputReader>,
+    /// The input readers, until [`Shell::drive_inputs`] hands them to the taker.
+    readers: Vec<InputDataReader>,
+    taker: Option<InputTaker>,
     outputs: Vec<OutputWriter>,
     diagnostics: DataWriter<RawCdr, RawCdrAdapter>,
     status_server: Server<StatusRequest, StatusResponse>,
@@ -424,10 +540,18 @@ pub fn run(
     let reason = match result {
         Ok(reason) => reason,
         Err(e) => {
+            if let Some(mut taker) = shell.taker.take() {
+                taker.stop();
+            }
             shell.ros_node.stop_spinner();
             return Err(e);
         }
     };
+    // No more input is handed to the node (it finishes below): stop taking, which
+    // also deletes the readers while the participant runs.
+    if let Some(mut taker) = shell.taker.take() {
+        taker.stop();
+    }
 
     let mut outbox = Outbox::new();
     if let Err(e) = node.finish(&mut outbox) {
@@ -576,16 +700,17 @@ impl Shell {
         };
 
         let mut inputs = Vec::new();
+        let mut readers = Vec::new();
         for (port, ros_topic) in input_ports.iter().zip(&names.inputs) {
             let qos = input_qos(port.durability, options.reader_cache_samples);
             let (dds_topic, qos) = topic(ros_topic, port, qos)?;
             let reader = subscriber
                 .create_simple_datareader_no_key::<RawCdr, RawCdrAdapter>(&dds_topic, Some(qos))
                 .map_err(|e| dds(format!("DDS reader on {ros_topic}"))(&e))?;
+            readers.push(reader);
             inputs.push(InputReader {
                 topic: ros_topic.clone(),
                 dds_topic: dds_topic_name(ros_topic),
-                reader,
                 had_publisher: false,
                 present: false,
                 latched: port.durability == Durability::TransientLocal,
@@ -678,6 +803,8 @@ impl Shell {
             logger,
             node_name,
             inputs,
+            readers,
+            taker: None,
             outputs,
             diagnostics,
             status_server,
@@ -811,6 +938,8 @@ impl Shell {
         node: &mut dyn Node,
         stop: &AtomicBool,
     ) -> Result<StopReason, RuntimeError> {
+        let readers = std::mem::take(&mut self.readers);
+        self.taker = Some(InputTaker::start(readers, &self.node_name)?);
         let mut next_diagnostics = Instant::now();
         let mut next_close_check = Instant::now();
         let mut pending: ArrivalQueue<(usize, [u8; 16]), Arrival> = ArrivalQueue::new();
@@ -953,41 +1082,38 @@ impl Shell {
         }
     }
 
-    /// Takes what every reader has, up to a batch per reader so that one busy topic
-    /// cannot starve the others.
+    /// Moves what the taker thread took (see [`InputTaker`]) into `pending`.
     fn take_arrivals(&mut self, pending: &mut ArrivalQueue<(usize, [u8; 16]), Arrival>) -> usize {
+        let Some(taker) = self.taker.as_ref() else {
+            return 0;
+        };
         let mut taken = 0;
-        for (port, input) in self.inputs.iter_mut().enumerate() {
-            input.reader.drain_read_notifications();
-            for _ in 0..TAKE_BATCH {
-                match input.reader.try_take_one() {
-                    Ok(Some(change)) => {
-                        // A sample proves a publisher, even one that came and went
-                        // between two discovery checks.
+        while let Ok(item) = taker.samples.try_recv() {
+            match item {
+                Taken::Sample {
+                    received_ticks,
+                    arrival,
+                } => {
+                    // A sample proves a publisher, even one that came and went
+                    // between two discovery checks.
+                    if let Some(input) = self.inputs.get_mut(arrival.port) {
                         input.had_publisher = true;
-                        let arrival = Arrival {
-                            port,
-                            writer: guid_bytes(change.writer_guid),
-                            sequence: i64::from(change.sequence_number),
-                            message: change.sample,
-                        };
-                        taken += 1;
-                        pending.push(
-                            (port, arrival.writer),
-                            change.receive_instant.to_ticks(),
-                            arrival.message.body.len(),
-                            arrival,
-                        );
                     }
-                    Ok(None) => break,
-                    Err(e) => {
-                        self.counters.count_drop("undecodable sample", 1);
-                        self.logger.log(
-                            LogLevel::Warn,
-                            &format!("{}: could not take a sample: {e}", input.topic),
-                        );
-                        break;
-                    }
+                    taken += 1;
+                    pending.push(
+                        (arrival.port, arrival.writer),
+                        received_ticks,
+                        arrival.message.body.len(),
+                        arrival,
+                    );
+                }
+                Taken::Undecodable { port, reason } => {
+                    self.counters.count_drop("undecodable sample", 1);
+                    let topic = self.inputs.get(port).map_or("?", |i| i.topic.as_str());
+                    self.logger.log(
+                        LogLevel::Warn,
+                        &format!("{topic}: could not take a sample: {reason}"),
+                    );
                 }
             }
         }
