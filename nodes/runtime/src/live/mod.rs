@@ -5,8 +5,9 @@
 //!   with the ROS 2 type name `<pkg>::msg::dds_::<Name>_`. Messages stay CDR bytes
 //!   end to end ([`raw`]): what the node published goes on the wire as it is, and what
 //!   arrives is handed to the node as it came.
-//! * All inputs feed ONE sequential loop that calls [`Node::on_input`] in arrival
-//!   order. A source node (no inputs) is driven by [`Node::produce`], paced against
+//! * A taker thread takes every input reader's samples as they come (RustDDS would
+//!   evict what is not taken, see `InputTaker`); they feed ONE sequential loop that
+//!   calls [`Node::on_input`] in arrival order (or the replay's stamp order). A source node (no inputs) is driven by [`Node::produce`], paced against
 //!   its stamps at `speed` × real time: this loop is the only place a clock is read.
 //! * Flow control ([`flow`]): a writer waits for its readers' acknowledgements after
 //!   every [`LiveOptions::ack_budget_bytes`], so a flat-out publisher cannot overrun
@@ -79,9 +80,9 @@ pub struct LiveOptions {
     /// How many received samples RustDDS keeps per input topic (RESOURCE_LIMITS
     /// max_samples of the reader). RustDDS acknowledges a sample once it is in this
     /// cache and evicts the oldest beyond the limit *whether or not the node has taken
-    /// it*, so this is how far the shell may fall behind its readers (between two
-    /// takes: one message's handling, or a descheduled process) before a sample is
-    /// lost. The cache always holds the newest this-many samples: memory is this times
+    /// it*, so this is how far the shell's taker thread may fall behind its readers
+    /// (a descheduled process; the node's handling of a message does not hold it)
+    /// before a sample is lost. The cache always holds the newest this-many samples: memory is this times
     /// the message size.
     pub reader_cache_samples: usize,
     /// Hand the inputs over in the replay's order ([`flow::StampMerge`]): latched
@@ -230,8 +231,9 @@ fn data_qos_builder(durability: Durability) -> QosPolicyBuilder {
 }
 
 /// How long a stopping node keeps its acknowledged writers alive so that readers can
-/// take their last samples (a beeline shell takes between every two messages it
-/// handles, so this covers one slow message).
+/// take their last samples (a beeline shell takes them on its own thread, see
+/// `InputTaker`, so this covers a descheduled process; other vendors' readers may
+/// take later).
 const WRITER_LINGER_MS: u64 = 500;
 
 /// How long a stopping node leaves discovery to announce that its readers and writers
@@ -929,10 +931,10 @@ impl Shell {
     ///
     /// RustDDS acknowledges a sample as soon as it is in the reader's cache, and that
     /// cache keeps only the newest RESOURCE_LIMITS max_samples samples (64 when unset)
-    /// whether or not they were taken. So the readers are drained into the shell's own
-    /// [`ArrivalQueue`] before every message is handed to the node: a node slower than
-    /// the network then makes the queue grow (and says so), instead of having unread
-    /// samples evicted from under it.
+    /// whether or not they were taken. So the readers are taken on their own thread
+    /// (`InputTaker`, even while the node handles a message) into the shell's own
+    /// [`ArrivalQueue`]: a node slower than the network then makes the queue grow (and
+    /// says so), instead of having unread samples evicted from under it.
     fn drive_inputs(
         &mut self,
         node: &mut dyn Node,
