@@ -105,42 +105,6 @@ pub fn unseen_gap_distance2(
         .fold(f64::INFINITY, f64::min)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn unseen_landing_and_takeoff_paths_meet_where_the_insect_sat() {
-        // Sat at the origin; the landing was last seen 4 cm before it at 1 mm/ms (1 m/s),
-        // the take-off first seen 6 cm after it at 1.5 mm/ms: 50 ms reach 5 and 7.5 cm.
-        let (end, ve) = ([-0.04, 0.0, 0.0], [0.001, 0.0, 0.0]);
-        let (start, vs) = ([0.0, 0.06, 0.0], [0.0, 0.0015, 0.0]);
-        // Both paths pass the origin: distance 0 up to the 25 sampling steps of the
-        // landing's path (2 mm each here).
-        const STEP_TOLERANCE_M: f64 = 0.002;
-        let d = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 50.0).sqrt();
-        assert!(d < STEP_TOLERANCE_M, "{d}");
-        // The ends themselves are 7.2 cm apart; 20 ms of lookback leaves the paths
-        // 2 cm and 3 cm short of the origin, 3.6 cm apart.
-        let d20 = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 20.0).sqrt();
-        assert!((d20 - 0.036).abs() < STEP_TOLERANCE_M, "{d20}");
-        // A velocity above the clamp reaches no farther than the clamp allows: at
-        // 0.5 mm/ms for 50 ms the landing reaches x = -1.5 cm and a take-off along x first
-        // seen at x = 6 cm reaches back to 3.5 cm, 5 cm apart (unclamped, the landing's
-        // 100 mm/ms would run through the take-off's path).
-        let fast = unseen_gap_distance2(
-            &end,
-            &[0.1, 0.0, 0.0],
-            &[0.06, 0.0, 0.0],
-            &[0.0005, 0.0, 0.0],
-            0.0005,
-            50.0,
-        )
-        .sqrt();
-        assert!((fast - 0.05).abs() < STEP_TOLERANCE_M, "{fast}");
-    }
-}
-
 impl Tracker {
     /// A tracker with the given parameters.
     pub fn new(segment: SegmentParams, curve: CurveParams) -> Result<Self, TrackerError> {
@@ -295,5 +259,41 @@ impl Tracker {
                 }
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unseen_landing_and_takeoff_paths_meet_where_the_insect_sat() {
+        // Sat at the origin; the landing was last seen 4 cm before it at 1 mm/ms (1 m/s),
+        // the take-off first seen 6 cm after it at 1.5 mm/ms: 50 ms reach 5 and 7.5 cm.
+        let (end, ve) = ([-0.04, 0.0, 0.0], [0.001, 0.0, 0.0]);
+        let (start, vs) = ([0.0, 0.06, 0.0], [0.0, 0.0015, 0.0]);
+        // Both paths pass the origin: distance 0 up to the 25 sampling steps of the
+        // landing's path (2 mm each here).
+        const STEP_TOLERANCE_M: f64 = 0.002;
+        let d = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 50.0).sqrt();
+        assert!(d < STEP_TOLERANCE_M, "{d}");
+        // The ends themselves are 7.2 cm apart; 20 ms of lookback leaves the paths
+        // 2 cm and 3 cm short of the origin, 3.6 cm apart.
+        let d20 = unseen_gap_distance2(&end, &ve, &start, &vs, 0.003, 20.0).sqrt();
+        assert!((d20 - 0.036).abs() < STEP_TOLERANCE_M, "{d20}");
+        // A velocity above the clamp reaches no farther than the clamp allows: at
+        // 0.5 mm/ms for 50 ms the landing reaches x = -1.5 cm and a take-off along x first
+        // seen at x = 6 cm reaches back to 3.5 cm, 5 cm apart (unclamped, the landing's
+        // 100 mm/ms would run through the take-off's path).
+        let fast = unseen_gap_distance2(
+            &end,
+            &[0.1, 0.0, 0.0],
+            &[0.06, 0.0, 0.0],
+            &[0.0005, 0.0, 0.0],
+            0.0005,
+            50.0,
+        )
+        .sqrt();
+        assert!((fast - 0.05).abs() < STEP_TOLERANCE_M, "{fast}");
     }
 }
