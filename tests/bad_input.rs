@@ -24,17 +24,7 @@ fn fixture() -> &'static Fixture {
     FIXTURE.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let session = dir.path().join("session");
-        common::beeline(&[
-            "sim",
-            "--seed",
-            "1",
-            "--preset",
-            "small",
-            "--duration",
-            "1.5",
-            "--out",
-            session.to_str().unwrap(),
-        ]);
+        common::simulate_short_session(&session);
         let meas_bag = dir.path().join("meas_bag");
         common::beeline(&[
             "bag",

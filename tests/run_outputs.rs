@@ -35,17 +35,7 @@ fn runs() -> &'static Runs {
     RUNS.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let session = dir.path().join("session");
-        common::beeline(&[
-            "sim",
-            "--seed",
-            "1",
-            "--preset",
-            "small",
-            "--duration",
-            "1.5",
-            "--out",
-            session.to_str().unwrap(),
-        ]);
+        common::simulate_short_session(&session);
         let yaml = session.join("session.yaml");
         let first = dir.path().join("a");
         let second = dir.path().join("b/deeper/c");

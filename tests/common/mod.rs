@@ -49,6 +49,23 @@ pub fn python(test: &str, modules: &str) -> Option<PathBuf> {
     );
 }
 
+/// Simulates the short session the end-to-end tests share (small preset, seed 1, 1.5 s of
+/// measurement) into `out`, failing the test with beeline's output if it cannot.
+pub fn simulate_short_session(out: &Path) {
+    let out = out.to_str().expect("a UTF-8 temporary path");
+    beeline(&[
+        "sim",
+        "--seed",
+        "1",
+        "--preset",
+        "small",
+        "--duration",
+        "1.5",
+        "--out",
+        out,
+    ]);
+}
+
 /// Runs `beeline ARGS` and returns its output, failing the test (with stderr) on a
 /// non-zero exit.
 pub fn beeline(args: &[&str]) -> Output {
