@@ -1,17 +1,22 @@
 //! Decode throughput, one core, side by side with the peer decoders in one run.
 //!
-//! Run: `cargo bench -p event_codec --bench decode`. Reads ../shared/data (BEELINE_DATA_DIR
-//! overrides). Knobs: BENCH_ROUNDS (default 7), BENCH_MIN_EVENTS (looped EVT3 size, default
-//! 100 M), BENCH_MEADOW_RAW (an EVT 3.0 .raw, e.g. a `beeline sim` left.raw, instead of the
-//! synthetic meadow), BEELINE_PYTHON (interpreter with expelliarmus / evlib; default
-//! ../../.venv/bin/python), BENCH_PROFILE=looped3|meadow|evt2 (decode that stream 3x with
-//! event_codec only and stop, for `valgrind --tool=callgrind`).
+//! Run: `BENCH_MEADOW_RAW=SESSION/meas/left.raw cargo bench -p event_codec --bench decode`.
+//! Reads ../shared/data (BEELINE_DATA_DIR overrides). Knobs: BENCH_ROUNDS (default 7),
+//! BENCH_MIN_EVENTS (looped EVT3 sample size, default 100 M), BENCH_MEADOW_RAW (an EVT 3.0 .raw
+//! written by `beeline sim`; without it the sim meadow rows are skipped with a message),
+//! BENCH_SIM_MIN_EVENTS (looped sim stream size, default 10 M), BEELINE_PYTHON (interpreter
+//! with expelliarmus / evlib; default ../../.venv/bin/python), BENCH_PROFILE=
+//! looped3|sim|synth|evt2 (build only that stream, decode it 3x with event_codec only and stop,
+//! for `valgrind --tool=callgrind`).
 //!
 //! Streams:
 //! - the EVT 3.0 sample looped with TIME_HIGH shifted so time keeps increasing (≥100 M events,
 //!   one wrap past 2^24 µs);
-//! - a synthetic "meadow" EVT 3.0 stream made here with `Evt3Encoder`: sparse background noise
-//!   plus insect-like blobs crossing a 1280x720 sensor for 18 s (past one wrap);
+//! - the simulated meadow: a `beeline sim` recording (BENCH_MEADOW_RAW) looped the same way to
+//!   ≥10 M events. It is not made here: the simulator takes about a minute of CPU for a few
+//!   seconds of the default preset, and would make this crate's dev builds depend on it;
+//! - a synthetic meadow made here with `Evt3Encoder` (kept as an extra row): sparse background
+//!   noise plus insect-like blobs crossing a 1280x720 sensor for 18 s (past one wrap);
 //! - the EVT 2.0 sample looped 20x the same way, also written to a temporary .raw file;
 //! - the two samples as they are, for evlib (too slow for the looped streams).
 //!
@@ -19,8 +24,9 @@
 //! same order, so the load of this shared machine hits them alike; the table gives the median
 //! and the best of the rounds in wall time, and the median in CPU time (time on the core, which
 //! other jobs disturb less); each ratio is the median of the per-round ratios. Python peers time
-//! only their decode call, after a warm-up call (benches/peers.py). Before timing, event_codec and the `evt3` crate must agree
-//! on every event of both EVT 3.0 streams, and event_codec must give back the meadow's events.
+//! only their decode call, after a warm-up call (benches/peers.py). Before timing, event_codec and the `evt3` crate
+//! must agree on every event of every EVT 3.0 stream, and event_codec must give back the
+//! synthetic meadow's events.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // a benchmark binary
 
 use event_codec::{
@@ -190,6 +196,29 @@ fn synth_meadow(geometry: Geometry) -> EventColumns {
         t0 += STEP_US;
     }
     out
+}
+
+/// The EVT 3.0 sample looped to at least `min_events` events: (passes, stream).
+fn looped_sample(body: &[u8], geometry: Option<Geometry>, min_events: u64) -> (usize, Vec<u8>) {
+    let per_pass = ours_evt3(body, geometry);
+    let loops = min_events.div_ceil(per_pass.max(1)) as usize;
+    (loops, loop_evt3(body, loops))
+}
+
+/// The synthetic meadow encoded with `Evt3Encoder`, checked to decode back to its events.
+fn synth_stream(geometry: Geometry) -> Vec<u8> {
+    let events = synth_meadow(geometry);
+    let mut bytes = Vec::new();
+    Evt3Encoder::new()
+        .encode(&events, &TriggerColumns::default(), &mut bytes)
+        .unwrap();
+    let mut back = EventColumns::default();
+    Evt3Decoder::new(Some(geometry)).decode(&bytes, &mut back, &mut TriggerColumns::default());
+    assert!(
+        back == events,
+        "the synthetic meadow does not decode to its events"
+    );
+    bytes
 }
 
 /// Order-sensitive digest of decoded columns, to check two decoders agree.
@@ -371,6 +400,10 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100_000_000);
+    let sim_min_events: u64 = std::env::var("BENCH_SIM_MIN_EVENTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000_000);
     let dir = data_dir();
     let evt3_path = dir.join("evt3_sample.raw");
     let evt2_path = dir.join("evt2_sample.raw");
@@ -378,50 +411,63 @@ fn main() {
     let (raw2, h2, off2) = load(&evt2_path);
     let (body3, body2) = (&raw3[off3..], &raw2[off2..]);
 
-    let per_loop = ours_evt3(body3, h3.geometry);
-    let loops = min_events.div_ceil(per_loop) as usize;
-    let looped3 = loop_evt3(body3, loops);
-    let looped3_events = check_against_evt3(&looped3, h3.geometry, "EVT3 looped sample");
-
-    let (meadow_name, meadow, meadow_geometry) = match std::env::var("BENCH_MEADOW_RAW") {
-        Ok(path) => {
-            let (bytes, header, offset) = load(Path::new(&path));
-            (
-                format!("EVT3 meadow ({path})"),
-                bytes[offset..].to_vec(),
-                header.geometry,
-            )
-        }
-        Err(_) => {
-            let g = Geometry::new(1280, 720).unwrap();
-            let events = synth_meadow(g);
-            let mut bytes = Vec::new();
-            Evt3Encoder::new()
-                .encode(&events, &TriggerColumns::default(), &mut bytes)
-                .unwrap();
-            let mut back = EventColumns::default();
-            Evt3Decoder::new(Some(g)).decode(&bytes, &mut back, &mut TriggerColumns::default());
-            assert!(
-                back == events,
-                "the synthetic meadow does not decode to its events"
-            );
-            ("EVT3 synthetic meadow".to_string(), bytes, Some(g))
-        }
-    };
-    let meadow_events = check_against_evt3(&meadow, meadow_geometry, &meadow_name);
+    let sim_path = std::env::var("BENCH_MEADOW_RAW").ok();
+    let synth_geometry = Geometry::new(1280, 720).unwrap();
 
     if let Ok(only) = std::env::var("BENCH_PROFILE") {
-        // For callgrind: decode one stream a few times with event_codec only, then stop.
+        // For callgrind: build one stream, decode it 3x with event_codec only, then stop.
+        let (stream, geometry) = match only.as_str() {
+            "looped3" => (looped_sample(body3, h3.geometry, min_events).1, h3.geometry),
+            "sim" => {
+                let path = sim_path.expect("BENCH_PROFILE=sim needs BENCH_MEADOW_RAW");
+                let (bytes, header, offset) = load(Path::new(&path));
+                let per_pass = ours_evt3(&bytes[offset..], header.geometry);
+                let loops = sim_min_events.div_ceil(per_pass.max(1)) as usize;
+                (loop_evt3(&bytes[offset..], loops), header.geometry)
+            }
+            "synth" => (synth_stream(synth_geometry), Some(synth_geometry)),
+            "evt2" => {
+                let looped2 = loop_evt2(body2, EVT2_LOOPS);
+                for _ in 0..3 {
+                    black_box(ours_evt2(&looped2, h2.geometry));
+                }
+                return;
+            }
+            other => panic!("BENCH_PROFILE={other}: expected looped3, sim, synth or evt2"),
+        };
         for _ in 0..3 {
-            match only.as_str() {
-                "looped3" => black_box(ours_evt3(&looped3, h3.geometry)),
-                "meadow" => black_box(ours_evt3(&meadow, meadow_geometry)),
-                "evt2" => black_box(ours_evt2(&loop_evt2(body2, EVT2_LOOPS), h2.geometry)),
-                other => panic!("BENCH_PROFILE={other}: expected looped3, meadow or evt2"),
-            };
+            black_box(ours_evt3(&stream, geometry));
         }
         return;
     }
+
+    let (loops, looped3) = looped_sample(body3, h3.geometry, min_events);
+    let looped3_events = check_against_evt3(&looped3, h3.geometry, "EVT3 looped sample");
+
+    let sim = match &sim_path {
+        Some(path) => {
+            let (bytes, header, offset) = load(Path::new(path));
+            let body = &bytes[offset..];
+            let per_pass = ours_evt3(body, header.geometry);
+            let loops = sim_min_events.div_ceil(per_pass.max(1)) as usize;
+            let stream = loop_evt3(body, loops);
+            let name = format!("EVT3 sim meadow looped {loops}x");
+            println!("{name}: {path} ({per_pass} events per pass)");
+            let events = check_against_evt3(&stream, header.geometry, &name);
+            Some((name, stream, header.geometry, events))
+        }
+        None => {
+            println!(
+                "SIM MEADOW SKIPPED: BENCH_MEADOW_RAW is not set. Write a session with \
+                 `target/release/beeline sim --seed 1 --duration 5 --out DIR` and set \
+                 BENCH_MEADOW_RAW=DIR/meas/left.raw to measure the simulator's stream."
+            );
+            None
+        }
+    };
+    let synth = synth_stream(synth_geometry);
+    let synth_name = "EVT3 synthetic meadow";
+    let synth_events = check_against_evt3(&synth, Some(synth_geometry), synth_name);
 
     let looped2 = loop_evt2(body2, EVT2_LOOPS);
     let looped2_events = ours_evt2(&looped2, h2.geometry);
@@ -461,8 +507,14 @@ fn main() {
         "memory",
         looped3.len(),
     );
-    let r_m_ours = row(&meadow_name, "event_codec", "memory", meadow.len());
-    let r_m_peer = row(&meadow_name, "evt3 0.4.1 (crate)", "memory", meadow.len());
+    let r_sim = sim.as_ref().map(|(name, stream, _, _)| {
+        (
+            row(name, "event_codec", "memory", stream.len()),
+            row(name, "evt3 0.4.1 (crate)", "memory", stream.len()),
+        )
+    });
+    let r_syn_ours = row(synth_name, "event_codec", "memory", synth.len());
+    let r_syn_peer = row(synth_name, "evt3 0.4.1 (crate)", "memory", synth.len());
     let r_l2_ours = row(&looped2_name, "event_codec", "memory", looped2.len());
     let r_l2_file = row(&looped2_name, "event_codec", "file", file2.len());
     let r_l2_exp = row(&looped2_name, "expelliarmus (Python)", "file", file2.len());
@@ -505,8 +557,14 @@ fn main() {
             sum_words(&looped3);
             looped3_events
         });
-        time(r_m_ours, 4, &mut || ours_evt3(&meadow, meadow_geometry));
-        time(r_m_peer, 4, &mut || peer_evt3(&meadow));
+        if let (Some((_, stream, geometry, _)), Some((ours, peer))) = (&sim, r_sim) {
+            time(ours, 2, &mut || ours_evt3(stream, *geometry));
+            time(peer, 2, &mut || peer_evt3(stream));
+        }
+        time(r_syn_ours, 4, &mut || {
+            ours_evt3(&synth, Some(synth_geometry))
+        });
+        time(r_syn_peer, 4, &mut || peer_evt3(&synth));
         time(r_l2_ours, 8, &mut || ours_evt2(&looped2, h2.geometry));
         time(r_l2_file, 8, &mut || ours_file(&looped2_path));
         time(r_s2_ours, 100, &mut || ours_file(&evt2_path));
@@ -560,7 +618,10 @@ fn main() {
             );
         }
     }
-    assert_eq!(rows[r_m_ours].events, meadow_events);
+    if let (Some((_, _, _, events)), Some((ours, _))) = (&sim, r_sim) {
+        assert_eq!(rows[ours].events, *events);
+    }
+    assert_eq!(rows[r_syn_ours].events, synth_events);
 
     println!(
         "\n{rounds} rounds. Wall: elapsed time; CPU: time on the core (this thread, or the \
@@ -600,13 +661,25 @@ fn main() {
     println!(
         "\nspeed ratios, event_codec / peer: median of the per-round ratios (range), wall | CPU"
     );
+    if r_sim.is_none() {
+        println!("- EVT3 sim meadow vs evt3 crate: not measured (BENCH_MEADOW_RAW not set)");
+    }
+    let sim_pair = r_sim.map(|(ours, peer)| ("EVT3 sim meadow vs evt3 crate", ours, peer));
     for (label, ours, peer) in [
-        ("EVT3 looped sample vs evt3 crate", r_l3_ours, r_l3_peer),
-        ("EVT3 meadow vs evt3 crate", r_m_ours, r_m_peer),
-        ("EVT2 looped file vs expelliarmus", r_l2_file, r_l2_exp),
-        ("EVT2 sample file vs evlib", r_s2_ours, r_s2_evlib),
-        ("EVT3 sample file vs evlib", r_s3_ours, r_s3_evlib),
-    ] {
+        Some(("EVT3 looped sample vs evt3 crate", r_l3_ours, r_l3_peer)),
+        sim_pair,
+        Some((
+            "EVT3 synthetic meadow vs evt3 crate",
+            r_syn_ours,
+            r_syn_peer,
+        )),
+        Some(("EVT2 looped file vs expelliarmus", r_l2_file, r_l2_exp)),
+        Some(("EVT2 sample file vs evlib", r_s2_ours, r_s2_evlib)),
+        Some(("EVT3 sample file vs evlib", r_s3_ours, r_s3_evlib)),
+    ]
+    .into_iter()
+    .flatten()
+    {
         if rows[peer].times.is_empty() {
             println!("- {label}: peer not measured");
             continue;
