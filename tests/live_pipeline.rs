@@ -234,7 +234,12 @@ fn live_equals_replay() -> Result<(), String> {
 
     // Nothing lost between the processes, nothing handled out of stamp order.
     let run_json = std::fs::read_to_string(live.join("run.json")).map_err(|e| e.to_string())?;
-    for bad in ["messages lost on", "stopped waiting for a silent input"] {
+    for bad in [
+        "messages lost on",
+        "stopped waiting for a silent input",
+        "input backlog full on",
+        "gave up waiting for acknowledgements",
+    ] {
         if run_json.contains(bad) {
             return Err(format!("live run.json reports \"{bad}\":\n{run_json}"));
         }

@@ -46,6 +46,18 @@ pub struct NodeArgs {
     /// Messages a writer may send before it waits for acknowledgements.
     #[arg(long, default_value_t = LiveOptions::default().ack_budget_messages)]
     pub ack_budget_messages: usize,
+    /// A writer whose readers have acknowledged nothing for this long (a killed reader
+    /// stays matched until its lease expires) writes on without waiting.
+    #[arg(long, default_value_t = LiveOptions::default().ack_give_up_ms)]
+    pub ack_give_up_ms: u64,
+    /// Print `progress topic=T received=N before_first=M` lines on stdout at every
+    /// diagnostics period (the launcher asks for them).
+    #[arg(long)]
+    pub progress: bool,
+    /// The most bytes of received samples held for the node before new data samples are
+    /// dropped (counted per topic as "input backlog full on TOPIC"); at least 1 MiB.
+    #[arg(long, default_value_t = LiveOptions::default().input_backlog_max_bytes)]
+    pub input_backlog_max_bytes: usize,
     /// Period of /beeline/diagnostics.
     #[arg(long, default_value_t = LiveOptions::default().diagnostics_period_ms)]
     pub diagnostics_period_ms: u64,
@@ -71,6 +83,15 @@ pub struct LaunchArgs {
     /// How long nodes get to finish after SIGINT/SIGTERM before they are killed.
     #[arg(long, default_value_t = 10_000)]
     pub stop_timeout_ms: u64,
+    /// Start this node (fully qualified, e.g. `/tracker`) again when it dies (killed
+    /// by a signal or a non-zero exit) instead of stopping the launch; repeatable.
+    /// Each restart is reported (stderr and run.json's `dropped`).
+    #[arg(long, value_name = "NODE")]
+    pub respawn: Vec<String>,
+    /// How many times one `--respawn` node is started again before its death stops
+    /// the launch as usual.
+    #[arg(long, default_value_t = 3)]
+    pub respawn_limit: u32,
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID` (0 when unset), as ROS 2 reads it.
@@ -142,18 +163,16 @@ pub fn run_node(args: &NodeArgs, registry: &NodeRegistry) -> anyhow::Result<()> 
         diagnostics_period_ms: args.diagnostics_period_ms,
         ack_budget_bytes: args.ack_budget_bytes,
         ack_budget_messages: args.ack_budget_messages,
+        ack_give_up_ms: args.ack_give_up_ms,
+        progress_lines: args.progress,
         wait_for_subscribers: args.wait_for_subscribers,
         wait_for_subscribers_timeout_ms: args.wait_for_subscribers_timeout_ms,
         exit_when_inputs_close: !args.keep_running,
         stamp_order: !args.arrival_order,
+        input_backlog_max_bytes: args.input_backlog_max_bytes,
         ..LiveOptions::default()
     };
-    if !(options.speed.is_finite() && options.speed >= 0.0) {
-        bail!(
-            "--speed {} must be a finite number ≥ 0 (0: as fast as possible)",
-            options.speed
-        );
-    }
+    options.validate(&config.full_name())?;
     let stop = live::install_stop_signals()?;
     let summary = live::run(node, &config, &names, &options, &stop)?;
     let mut out = std::io::stdout().lock();
@@ -168,6 +187,14 @@ pub fn run_node(args: &NodeArgs, registry: &NodeRegistry) -> anyhow::Result<()> 
     }
     for drop in &d.drops {
         writeln!(out, "summary drop={:?} count={}", drop.reason, drop.count)?;
+    }
+    writeln!(
+        out,
+        "summary backlog_peak_bytes={} backlog_max_bytes={}",
+        summary.backlog_peak_bytes, options.input_backlog_max_bytes
+    )?;
+    for (topic, count) in &summary.before_first {
+        writeln!(out, "summary before_first topic={topic} n={count}")?;
     }
     out.flush()?;
     Ok(())
@@ -197,6 +224,47 @@ pub struct LaunchRun {
     pub requested: bool,
 }
 
+/// A `--respawn` node that died and was started again: the gap in its work.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Restart {
+    /// The node's fully qualified name.
+    pub node: String,
+    /// 1 for its first restart.
+    pub number: u32,
+    /// How it died (`signal: 9 (SIGKILL)`, `exit status: 3`).
+    pub how: String,
+    /// Seconds from the launch's start to when the launcher saw it dead.
+    pub down_at_s: f64,
+    /// ... and to when its next process was started.
+    pub restarted_at_s: f64,
+    /// Per input topic: messages on it that no incarnation handled across this gap,
+    /// at most (see [`missed_across`]).
+    pub missed: Vec<(String, u64)>,
+}
+
+/// One node process's input counts, from its `progress` lines (or, at its clean end,
+/// the last of them): topic → (handled, sent before its first).
+pub type InputProgress = BTreeMap<String, (u64, u64)>;
+
+/// The messages of each input topic that neither the process before a restart nor the
+/// one after it handled: the later one's first sample from each writer came after
+/// `before_first` samples of that writer, of which the earlier one's own
+/// `before_first` came before it started and it handled `handled`. The earlier one
+/// was killed, so its count is its last progress line (at most one diagnostics period
+/// old): this over-counts by what it handled in that period, never under-counts.
+pub fn missed_across(earlier: &InputProgress, later: &InputProgress) -> Vec<(String, u64)> {
+    later
+        .iter()
+        .map(|(topic, (_, later_before))| {
+            let (handled, earlier_before) = earlier.get(topic).copied().unwrap_or((0, 0));
+            let missed = later_before
+                .saturating_sub(earlier_before)
+                .saturating_sub(handled);
+            (topic.clone(), missed)
+        })
+        .collect()
+}
+
 /// Starts every node of the launch file as a `beeline node` child process, prefixes
 /// their output lines with the node name, forwards SIGINT/SIGTERM, and stops all of
 /// them with an error as soon as one fails.
@@ -204,7 +272,8 @@ pub struct LaunchRun {
 /// What the launcher adds to the file's nodes (see the README, "Live graph"; the
 /// `session:=` expansion is `live_session`'s, in the beeline binary):
 /// - a declared `speed` argument is passed to every node as `--speed` (sources pace
-///   their stamps at speed × real time; other nodes ignore it).
+///   their stamps at speed × real time; other nodes ignore it), and a declared
+///   `input_backlog_max_bytes` as `--input-backlog-max-bytes`.
 /// - a node publishes (a source: starts) only once each of its outputs has as many
 ///   matched subscribers as the launch has subscribers of it (`--wait-for`), so that
 ///   no reader that starts late misses a message.
@@ -234,12 +303,27 @@ pub fn launch(
             );
         }
     }
-    let speed = plan
-        .args
-        .iter()
-        .rev()
-        .find(|a| a.name == "speed")
-        .map(|a| a.value.clone());
+    let declared = |name: &str| {
+        plan.args
+            .iter()
+            .rev()
+            .find(|a| a.name == name)
+            .map(|a| a.value.clone())
+    };
+    let speed = declared("speed");
+    for name in &args.respawn {
+        if !plan.nodes.iter().any(|s| &s.fully_qualified_name() == name) {
+            bail!(
+                "--respawn {name}: the launch has no such node; its nodes: {}",
+                plan.nodes
+                    .iter()
+                    .map(NodeSpec::fully_qualified_name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    let backlog = declared("input_backlog_max_bytes").filter(|v| !v.trim().is_empty());
     let wiring = graph_wiring(&plan, registry);
     let mut specs = plan.nodes.clone();
     for (index, spec) in specs.iter_mut().enumerate() {
@@ -251,8 +335,17 @@ pub fn launch(
         if let Some(speed) = speed.as_ref().filter(|_| !has(spec, "--speed")) {
             shell.extend(["--speed".to_string(), speed.clone()]);
         }
+        if let Some(bytes) = backlog
+            .as_ref()
+            .filter(|_| !has(spec, "--input-backlog-max-bytes"))
+        {
+            shell.extend(["--input-backlog-max-bytes".to_string(), bytes.clone()]);
+        }
         if is_recorder(spec) && !has(spec, "--arrival-order") {
             shell.push("--arrival-order".to_string());
+        }
+        if !has(spec, "--progress") {
+            shell.push("--progress".to_string());
         }
         if !has(spec, "--wait-for-subscribers") {
             for (topic, wanted) in wiring.subscribers_wanted(index) {
@@ -267,24 +360,65 @@ pub fn launch(
     let exe = std::env::current_exe().context("cannot find the beeline executable")?;
     let summaries = SummaryLines::default();
     let mut children: Vec<LaunchedNode> = Vec::new();
+    let started = Instant::now();
     for spec in &specs {
         match LaunchedNode::spawn(&exe, spec, &summaries) {
-            Ok(child) => children.push(child),
+            Ok(mut child) => {
+                if args.respawn.contains(&child.name) {
+                    child.respawns_left = args.respawn_limit;
+                }
+                children.push(child);
+            }
             Err(e) => {
                 stop_all(&mut children, Duration::from_millis(args.stop_timeout_ms));
                 return Err(e);
             }
         }
     }
-    let outcome = supervise(&mut children, &stop);
+    let mut deaths = Vec::new();
+    let outcome = supervise(&mut children, &stop, &exe, &summaries, started, &mut deaths);
     let requested = stop.load(Ordering::SeqCst);
     stop_all(&mut children, Duration::from_millis(args.stop_timeout_ms));
     outcome?;
+    let mut report = summaries.report();
+    for restart in &summaries.restarts(&deaths) {
+        let what = format!(
+            "restart {}: {} at {:.1} s, started again at {:.1} s (launch time)",
+            restart.number, restart.how, restart.down_at_s, restart.restarted_at_s
+        );
+        eprintln!("[{}] {what}", restart.node);
+        let dropped = report.dropped.entry(restart.node.clone()).or_default();
+        dropped.insert(what, 1);
+        for (topic, missed) in &restart.missed {
+            eprintln!(
+                "[{}] restart {}: at most {missed} message(s) on {topic} handled by neither process",
+                restart.node, restart.number
+            );
+            dropped.insert(
+                format!(
+                    "restart {}: messages missed on {topic} (at most)",
+                    restart.number
+                ),
+                *missed,
+            );
+        }
+    }
     Ok(LaunchRun {
         specs,
-        report: summaries.report(),
+        report,
         requested,
     })
+}
+
+/// A node death the launcher answered with a restart (see [`Restart`]).
+#[derive(Debug, Clone)]
+struct Death {
+    node: String,
+    /// The incarnation that died (0: the first process).
+    incarnation: u32,
+    how: String,
+    down_at_s: f64,
+    restarted_at_s: f64,
 }
 
 /// Whether `spec` is a `beeline_runtime/recorder`.
@@ -386,15 +520,66 @@ fn fill_recorder_topics(spec: &mut NodeSpec, wiring: &Wiring) {
 #[derive(Debug, Default, Clone)]
 struct SummaryLines {
     lines: Arc<Mutex<Vec<(String, String)>>>,
+    /// The latest `progress` counts per (node, incarnation).
+    progress: Arc<Mutex<BTreeMap<(String, u32), InputProgress>>>,
 }
 
 impl SummaryLines {
-    fn push(&self, node: &str, line: &str) {
+    /// Keeps a `summary` line (true: relay it) or a `progress` line (false: not
+    /// relayed, they come every diagnostics period from every node).
+    fn push(&self, node: &str, incarnation: u32, line: &str) -> bool {
+        if let Some(rest) = line.strip_prefix("progress ") {
+            let field = |key: &str| {
+                rest.split_whitespace()
+                    .find_map(|f| f.strip_prefix(key))
+                    .map(str::to_string)
+            };
+            let number = |key: &str| field(key).and_then(|v| v.parse::<u64>().ok());
+            if let (Some(topic), Some(handled), Some(before)) = (
+                field("topic="),
+                number("received="),
+                number("before_first="),
+            ) {
+                if let Ok(mut progress) = self.progress.lock() {
+                    progress
+                        .entry((node.to_string(), incarnation))
+                        .or_default()
+                        .insert(topic, (handled, before));
+                }
+            }
+            return false;
+        }
         if line.starts_with("summary ") {
             if let Ok(mut lines) = self.lines.lock() {
                 lines.push((node.to_string(), line.to_string()));
             }
         }
+        true
+    }
+
+    /// The gaps of the restarted nodes, from their processes' progress counts.
+    fn restarts(&self, deaths: &[Death]) -> Vec<Restart> {
+        let progress = self.progress.lock().map(|p| p.clone()).unwrap_or_default();
+        let counts = |node: &str, incarnation: u32| {
+            progress
+                .get(&(node.to_string(), incarnation))
+                .cloned()
+                .unwrap_or_default()
+        };
+        deaths
+            .iter()
+            .map(|d| Restart {
+                node: d.node.clone(),
+                number: d.incarnation + 1,
+                how: d.how.clone(),
+                down_at_s: d.down_at_s,
+                restarted_at_s: d.restarted_at_s,
+                missed: missed_across(
+                    &counts(&d.node, d.incarnation),
+                    &counts(&d.node, d.incarnation + 1),
+                ),
+            })
+            .collect()
     }
 
     /// The nodes' drops, and every sequence gap a node saw on an input, as run.json
@@ -440,9 +625,14 @@ impl SummaryLines {
 
 struct LaunchedNode {
     name: String,
+    spec: NodeSpec,
     child: Child,
     status: Option<ExitStatus>,
     relays: Vec<std::thread::JoinHandle<()>>,
+    /// 0 for the first process, +1 per restart.
+    incarnation: u32,
+    /// Restarts left (0: a death stops the launch).
+    respawns_left: u32,
 }
 
 impl LaunchedNode {
@@ -451,6 +641,36 @@ impl LaunchedNode {
         spec: &NodeSpec,
         summaries: &SummaryLines,
     ) -> anyhow::Result<LaunchedNode> {
+        let (child, relays) = Self::start(exe, spec, summaries, 0)?;
+        Ok(LaunchedNode {
+            name: spec.fully_qualified_name(),
+            spec: spec.clone(),
+            child,
+            status: None,
+            relays,
+            incarnation: 0,
+            respawns_left: 0,
+        })
+    }
+
+    /// Starts the node's next process after it died.
+    fn respawn(&mut self, exe: &std::path::Path, summaries: &SummaryLines) -> anyhow::Result<()> {
+        let incarnation = self.incarnation + 1;
+        let (child, mut relays) = Self::start(exe, &self.spec, summaries, incarnation)?;
+        self.child = child;
+        self.status = None;
+        self.relays.append(&mut relays);
+        self.incarnation = incarnation;
+        self.respawns_left = self.respawns_left.saturating_sub(1);
+        Ok(())
+    }
+
+    fn start(
+        exe: &std::path::Path,
+        spec: &NodeSpec,
+        summaries: &SummaryLines,
+        incarnation: u32,
+    ) -> anyhow::Result<(Child, Vec<std::thread::JoinHandle<()>>)> {
         let name = spec.fully_qualified_name();
         let mut command = Command::new(exe);
         command
@@ -467,17 +687,16 @@ impl LaunchedNode {
             .with_context(|| format!("cannot start node {name} ({})", exe.display()))?;
         let mut relays = Vec::new();
         if let Some(stdout) = child.stdout.take() {
-            relays.push(relay(stdout, name.clone(), Some(summaries.clone())));
+            relays.push(relay(
+                stdout,
+                name.clone(),
+                Some((summaries.clone(), incarnation)),
+            ));
         }
         if let Some(stderr) = child.stderr.take() {
             relays.push(relay(stderr, name.clone(), None));
         }
-        Ok(LaunchedNode {
-            name,
-            child,
-            status: None,
-            relays,
-        })
+        Ok((child, relays))
     }
 
     fn poll(&mut self) -> anyhow::Result<Option<ExitStatus>> {
@@ -504,19 +723,21 @@ impl LaunchedNode {
 }
 
 /// Copies `from` line by line to our stdout (with `summaries`: the node's stdout,
-/// whose `summary` lines are also collected) or stderr, each line prefixed `[node] `.
+/// whose `summary` and `progress` lines are also collected, the latter not copied) or
+/// stderr, each line prefixed `[node] `.
 fn relay(
     from: impl Read + Send + 'static,
     node: String,
-    summaries: Option<SummaryLines>,
+    summaries: Option<(SummaryLines, u32)>,
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         for line in BufReader::new(from).lines() {
             let Ok(line) = line else { break };
             match &summaries {
-                Some(summaries) => {
-                    summaries.push(&node, &line);
-                    println!("[{node}] {line}");
+                Some((summaries, incarnation)) => {
+                    if summaries.push(&node, *incarnation, &line) {
+                        println!("[{node}] {line}");
+                    }
                 }
                 None => eprintln!("[{node}] {line}"),
             }
@@ -525,10 +746,15 @@ fn relay(
 }
 
 /// Waits until every node exited (Ok when all succeeded), one failed (its error), or a
-/// signal came (Ok: a requested stop).
+/// signal came (Ok: a requested stop). A failed node with restarts left is started
+/// again instead (and its death added to `deaths`).
 fn supervise(
     children: &mut [LaunchedNode],
     stop: &std::sync::atomic::AtomicBool,
+    exe: &std::path::Path,
+    summaries: &SummaryLines,
+    started: Instant,
+    deaths: &mut Vec<Death>,
 ) -> anyhow::Result<()> {
     loop {
         if stop.load(Ordering::SeqCst) {
@@ -539,6 +765,24 @@ fn supervise(
             match child.poll()? {
                 None => running += 1,
                 Some(status) if status.success() => {}
+                Some(status) if child.respawns_left > 0 => {
+                    let down_at_s = started.elapsed().as_secs_f64();
+                    eprintln!(
+                        "[{}] died ({status}); starting it again ({} restart(s) left after this)",
+                        child.name,
+                        child.respawns_left - 1
+                    );
+                    let incarnation = child.incarnation;
+                    child.respawn(exe, summaries)?;
+                    deaths.push(Death {
+                        node: child.name.clone(),
+                        incarnation,
+                        how: format!("died ({status})"),
+                        down_at_s,
+                        restarted_at_s: started.elapsed().as_secs_f64(),
+                    });
+                    running += 1;
+                }
                 Some(status) => bail!("node {} failed ({status}); stopping the launch", child.name),
             }
         }
@@ -572,5 +816,70 @@ fn stop_all(children: &mut [LaunchedNode], timeout: Duration) {
         for relay in child.relays.drain(..) {
             let _ = relay.join();
         }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+// tests may unwrap (house rules)
+// The live tests compile this file into harness = false targets, which leave the
+// #[test] functions out and the import unused.
+#[allow(unused_imports)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missed_messages_are_what_neither_process_handled() {
+        // The first process handled 40 of /insect_points (its last progress line) and
+        // had all of the writer's samples from the start; the second one's first
+        // sample was the writer's 61st: 20 came while it was down.
+        let earlier = InputProgress::from([("/insect_points".to_string(), (40, 0))]);
+        let later = InputProgress::from([
+            ("/insect_points".to_string(), (100, 60)),
+            // A latched topic: its history came again (first sample 1), none missed.
+            ("/tf_static".to_string(), (1, 0)),
+        ]);
+        assert_eq!(
+            missed_across(&earlier, &later),
+            vec![
+                ("/insect_points".to_string(), 20),
+                ("/tf_static".to_string(), 0)
+            ]
+        );
+        // A second restart: the middle process had started after 60 samples and
+        // handled 100; the third one's first sample was the writer's 201st.
+        let third = InputProgress::from([("/insect_points".to_string(), (5, 200))]);
+        assert_eq!(
+            missed_across(&later, &third),
+            vec![("/insect_points".to_string(), 40)]
+        );
+    }
+
+    #[test]
+    fn progress_lines_are_kept_per_process_and_not_relayed() {
+        let lines = SummaryLines::default();
+        assert!(!lines.push(
+            "/tracker",
+            0,
+            "progress topic=/insect_points received=7 before_first=0"
+        ));
+        assert!(!lines.push(
+            "/tracker",
+            1,
+            "progress topic=/insect_points received=3 before_first=12"
+        ));
+        assert!(lines.push("/tracker", 1, "summary drop=\"x\" count=2"));
+        let deaths = [Death {
+            node: "/tracker".to_string(),
+            incarnation: 0,
+            how: "died (signal: 9)".to_string(),
+            down_at_s: 1.0,
+            restarted_at_s: 1.5,
+        }];
+        let restarts = lines.restarts(&deaths);
+        assert_eq!(restarts.len(), 1);
+        assert_eq!(restarts[0].number, 1);
+        assert_eq!(restarts[0].missed, vec![("/insect_points".to_string(), 5)]);
+        assert_eq!(lines.report().dropped["/tracker"]["x"], 2);
     }
 }

@@ -69,6 +69,7 @@ pub struct SequenceGaps {
     next_expected: BTreeMap<[u8; 16], i64>,
     lost: u64,
     out_of_order: u64,
+    before_first: u64,
 }
 
 /// What one received sample meant for the sequence.
@@ -91,7 +92,13 @@ impl SequenceGaps {
     /// Records sample `sequence` from writer `writer`.
     pub fn observe(&mut self, writer: [u8; 16], sequence: i64) -> SequenceStep {
         let step = match self.next_expected.get(&writer) {
-            None => SequenceStep::InOrder,
+            None => {
+                // DDS numbers a writer's samples from 1: what came before this one
+                // went out before this reader was there (or while it was not).
+                let earlier = u64::try_from(sequence.saturating_sub(1)).unwrap_or(0);
+                self.before_first = self.before_first.saturating_add(earlier);
+                SequenceStep::InOrder
+            }
             Some(&expected) if sequence == expected => SequenceStep::InOrder,
             Some(&expected) if sequence > expected => SequenceStep::Gap {
                 missing: u64::try_from(sequence - expected).unwrap_or(u64::MAX),
@@ -118,6 +125,13 @@ impl SequenceGaps {
     /// Samples that came at or below one already seen.
     pub fn out_of_order(&self) -> u64 {
         self.out_of_order
+    }
+
+    /// Samples the writers had sent before the first one this reader got from each
+    /// (summed over writers): for a node restarted mid-run, what its earlier
+    /// incarnation handled plus what nobody handled.
+    pub fn before_first(&self) -> u64 {
+        self.before_first
     }
 
     /// How many writers were seen.
@@ -201,6 +215,109 @@ impl<K: Ord + Clone, T> ArrivalQueue<K, T> {
     /// Bytes waiting.
     pub fn bytes(&self) -> usize {
         self.bytes
+    }
+}
+
+/// The bound on what a node's shell holds for it: the samples taken from its readers
+/// and not yet handed to the node, in bytes. Beyond [`InputBacklog::max_bytes`] a new
+/// data sample is dropped (the newest, not the oldest) and counted on its input port.
+///
+/// Why the newest: what waits has been taken in order and may already sit in the
+/// stamp merge; refusing at the door keeps every input's handed messages one
+/// contiguous run per overflow, is decided by the taker thread alone (no reach into
+/// the node loop's queues) and bounds the channel between the two as well. A stage
+/// that falls behind then works through what it has and loses the samples that came
+/// while it was full, as a full socket buffer does.
+///
+/// Latched inputs (camera_info, the calibration's results, transforms) are never
+/// dropped: a transient-local writer does not send them again, and without them a
+/// stage hands no data at all. They count towards the bytes. A sample larger than
+/// the whole bound is taken when nothing else waits, so a big message never stalls
+/// an input for good.
+#[derive(Debug, Clone)]
+pub struct InputBacklog {
+    max_bytes: usize,
+    bytes: usize,
+    messages: usize,
+    peak_bytes: usize,
+    dropped: Vec<u64>,
+}
+
+/// Bytes charged per held sample on top of its CDR body: the shell's bookkeeping (the
+/// sample's queue entry, writer id, sequence number, receive time), rounded up, so a
+/// flood of empty messages is bounded too.
+pub const BACKLOG_OVERHEAD_BYTES: usize = 128;
+
+impl InputBacklog {
+    /// A bound of `max_bytes` over `ports` input ports.
+    pub fn new(max_bytes: usize, ports: usize) -> Self {
+        InputBacklog {
+            max_bytes,
+            bytes: 0,
+            messages: 0,
+            peak_bytes: 0,
+            dropped: vec![0; ports],
+        }
+    }
+
+    /// What a sample of `body_bytes` is charged (see [`BACKLOG_OVERHEAD_BYTES`]).
+    pub fn charge(body_bytes: usize) -> usize {
+        body_bytes.saturating_add(BACKLOG_OVERHEAD_BYTES)
+    }
+
+    /// Offers a sample of `body_bytes` on `port`; true when it is taken (and now
+    /// held), false when it is dropped (and counted on `port`). `latched` samples
+    /// are always taken.
+    pub fn admit(&mut self, port: usize, body_bytes: usize, latched: bool) -> bool {
+        let charge = Self::charge(body_bytes);
+        let fits = self.bytes.saturating_add(charge) <= self.max_bytes;
+        if latched || fits || self.messages == 0 {
+            self.bytes = self.bytes.saturating_add(charge);
+            self.messages += 1;
+            self.peak_bytes = self.peak_bytes.max(self.bytes);
+            true
+        } else {
+            if let Some(count) = self.dropped.get_mut(port) {
+                *count += 1;
+            }
+            false
+        }
+    }
+
+    /// A held sample of `body_bytes` left the backlog (it was handed to the node).
+    pub fn release(&mut self, body_bytes: usize) {
+        self.bytes = self.bytes.saturating_sub(Self::charge(body_bytes));
+        self.messages = self.messages.saturating_sub(1);
+    }
+
+    /// The bound in bytes.
+    pub fn max_bytes(&self) -> usize {
+        self.max_bytes
+    }
+
+    /// Bytes held now.
+    pub fn bytes(&self) -> usize {
+        self.bytes
+    }
+
+    /// Samples held now.
+    pub fn messages(&self) -> usize {
+        self.messages
+    }
+
+    /// The most bytes ever held at once.
+    pub fn peak_bytes(&self) -> usize {
+        self.peak_bytes
+    }
+
+    /// Samples dropped so far, per input port.
+    pub fn dropped(&self) -> &[u64] {
+        &self.dropped
+    }
+
+    /// Samples dropped so far over all ports.
+    pub fn dropped_total(&self) -> u64 {
+        self.dropped.iter().sum()
     }
 }
 
@@ -418,6 +535,8 @@ mod tests {
             (gaps.lost(), gaps.out_of_order(), gaps.writers()),
             (2, 1, 2)
         );
+        // Writer a's first sample was its 5th, b's its 1st.
+        assert_eq!(gaps.before_first(), 4);
     }
 
     #[test]
@@ -456,6 +575,46 @@ mod tests {
             vec![("a", 1), ("b", 1), ("a", 2), ("a", 3), ("a", 4), ("b", 2)]
         );
         assert!(queue.is_empty() && queue.bytes() == 0);
+    }
+
+    #[test]
+    fn input_backlog_drops_the_newest_data_beyond_its_bound_and_counts_per_port() {
+        let charge = InputBacklog::charge(1000);
+        assert_eq!(charge, 1000 + BACKLOG_OVERHEAD_BYTES);
+        // Room for exactly three 1000-byte samples.
+        let mut backlog = InputBacklog::new(3 * charge, 2);
+        assert!(backlog.admit(0, 1000, false));
+        assert!(backlog.admit(1, 1000, false));
+        assert!(backlog.admit(0, 1000, false));
+        assert_eq!((backlog.messages(), backlog.bytes()), (3, 3 * charge));
+        // Full: new data on either port is dropped and counted on that port.
+        assert!(!backlog.admit(0, 1000, false));
+        assert!(!backlog.admit(1, 1000, false));
+        assert!(!backlog.admit(1, 1, false));
+        assert_eq!(backlog.dropped(), &[1, 2]);
+        // A latched sample is taken even now, and counts.
+        assert!(backlog.admit(1, 10, true));
+        assert_eq!(backlog.bytes(), 3 * charge + InputBacklog::charge(10));
+        // Handing samples to the node makes room again.
+        backlog.release(1000);
+        backlog.release(10);
+        assert!(backlog.admit(0, 1000, false));
+        assert_eq!(backlog.dropped_total(), 3);
+        assert_eq!(backlog.peak_bytes(), 3 * charge + InputBacklog::charge(10));
+        // An unknown port is dropped without a count to put it in (and no panic).
+        assert!(!backlog.admit(7, 1000, false));
+        assert_eq!(backlog.dropped_total(), 3);
+    }
+
+    #[test]
+    fn input_backlog_takes_an_oversized_sample_only_when_nothing_waits() {
+        let mut backlog = InputBacklog::new(100, 1);
+        assert!(backlog.admit(0, 5000, false), "alone, it is taken");
+        assert!(!backlog.admit(0, 1, false), "behind it, nothing fits");
+        backlog.release(5000);
+        assert_eq!((backlog.messages(), backlog.bytes()), (0, 0));
+        assert!(backlog.admit(0, 5000, false));
+        assert_eq!(backlog.dropped(), &[1]);
     }
 
     #[test]

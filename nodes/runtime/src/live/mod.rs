@@ -7,7 +7,10 @@
 //!   arrives is handed to the node as it came.
 //! * A taker thread takes every input reader's samples as they come (RustDDS would
 //!   evict what is not taken, see `InputTaker`); they feed ONE sequential loop that
-//!   calls [`Node::on_input`] in arrival order (or the replay's stamp order). A source node (no inputs) is driven by [`Node::produce`], paced against
+//!   calls [`Node::on_input`] in arrival order (or the replay's stamp order). What waits
+//!   for the node is bounded ([`LiveOptions::input_backlog_max_bytes`],
+//!   [`flow::InputBacklog`]): beyond it new data samples are dropped and counted per
+//!   input topic ("input backlog full on TOPIC"). A source node (no inputs) is driven by [`Node::produce`], paced against
 //!   its stamps at `speed` × real time: this loop is the only place a clock is read.
 //! * Flow control ([`flow`]): a writer waits for its readers' acknowledgements after
 //!   every [`LiveOptions::ack_budget_bytes`], so a flat-out publisher cannot overrun
@@ -31,7 +34,9 @@ use beeline_msgs::beeline::{
 };
 use beeline_msgs::ros::{Header, Time};
 use beeline_msgs::to_cdr;
-use flow::{AckWindow, ArrivalQueue, MergeStep, Pacer, SequenceGaps, SequenceStep, StampMerge};
+use flow::{
+    AckWindow, ArrivalQueue, InputBacklog, MergeStep, Pacer, SequenceGaps, SequenceStep, StampMerge,
+};
 use raw::{OpaqueBody, RawCdr, RawCdrAdapter};
 use ros2_client::{
     log::LogLevel, rosout, Context, ContextOptions, Name, NodeName, NodeOptions, QosProfile,
@@ -44,8 +49,9 @@ use rustdds::{
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::io::Write as _;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The topic every node's shell publishes its counters on.
@@ -68,6 +74,18 @@ pub struct LiveOptions {
     pub ack_budget_messages: usize,
     /// How long one wait for acknowledgements lasts before it is logged and retried.
     pub ack_wait_ms: u64,
+    /// After waiting this long in all for one window's acknowledgements, the writer
+    /// stops waiting (counted as "gave up waiting for acknowledgements on TOPIC") and
+    /// writes on without waiting until its readers have acknowledged everything
+    /// again. A killed reader stays matched until its participant's lease expires
+    /// (50 s in RustDDS 0.15) and never acknowledges; without this its writer, and
+    /// everything upstream of it, would stand still that long. At least
+    /// `ack_wait_ms`.
+    pub ack_give_up_ms: u64,
+    /// Print `progress topic=T received=N before_first=M` on stdout for every input
+    /// at each diagnostics period and at the end (the launcher reads them to report what a node that died
+    /// had handled).
+    pub progress_lines: bool,
     /// A node starts publishing (a source: producing) only when each of its outputs
     /// has this many matched subscribers (0: start at once, as ROS 2 publishers do).
     pub wait_for_subscribers: usize,
@@ -99,6 +117,57 @@ pub struct LiveOptions {
     /// publishes (or a source produces) anything; the larger of this and
     /// `wait_for_subscribers` counts.
     pub subscribers_wanted: BTreeMap<String, usize>,
+    /// The most bytes of received samples the shell holds for the node (taken from
+    /// the readers, not yet handed over; each charged its CDR body plus
+    /// [`flow::BACKLOG_OVERHEAD_BYTES`]). Beyond it a new data sample is dropped and
+    /// counted as "input backlog full on TOPIC" (see [`flow::InputBacklog`] for why the
+    /// newest); latched samples are always kept. At least
+    /// [`MIN_INPUT_BACKLOG_BYTES`].
+    pub input_backlog_max_bytes: usize,
+}
+
+/// The smallest [`LiveOptions::input_backlog_max_bytes`]: one default event packet
+/// (the driver's `packet_bytes` default is well below) and its neighbours must fit.
+pub const MIN_INPUT_BACKLOG_BYTES: usize = 1 << 20;
+
+/// The default [`LiveOptions::input_backlog_max_bytes`]: 256 MiB, a quarter of the
+/// 1 GB a calm session's whole run may take (DESIGN.md §4); at the simulator's
+/// default scene (1.6 MB/s per camera) a stage may fall behind by over a minute
+/// of both cameras before it drops anything.
+pub const DEFAULT_INPUT_BACKLOG_BYTES: usize = 256 << 20;
+
+impl LiveOptions {
+    /// Checks the options a user can set; `node` names the node in the error.
+    pub fn validate(&self, node: &str) -> Result<(), RuntimeError> {
+        if self.input_backlog_max_bytes < MIN_INPUT_BACKLOG_BYTES {
+            return Err(RuntimeError::ParamOutOfRange {
+                node: node.to_string(),
+                name: "input_backlog_max_bytes".to_string(),
+                value: self.input_backlog_max_bytes.to_string(),
+                allowed: format!(">= {MIN_INPUT_BACKLOG_BYTES}"),
+                unit: " bytes".to_string(),
+            });
+        }
+        if self.ack_give_up_ms < self.ack_wait_ms {
+            return Err(RuntimeError::ParamOutOfRange {
+                node: node.to_string(),
+                name: "ack_give_up_ms".to_string(),
+                value: self.ack_give_up_ms.to_string(),
+                allowed: format!(">= ack_wait_ms = {}", self.ack_wait_ms),
+                unit: " ms".to_string(),
+            });
+        }
+        if !(self.speed.is_finite() && self.speed >= 0.0) {
+            return Err(RuntimeError::ParamOutOfRange {
+                node: node.to_string(),
+                name: "speed".to_string(),
+                value: self.speed.to_string(),
+                allowed: "finite and >= 0 (0: as fast as possible)".to_string(),
+                unit: String::new(),
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for LiveOptions {
@@ -115,6 +184,11 @@ impl Default for LiveOptions {
             // lost samples for good; 32 was lossless (see the report in BENCHMARKS.md).
             ack_budget_messages: 32,
             ack_wait_ms: 2000,
+            // Two and a half ack waits: far beyond the acknowledgement delay of a live
+            // reader on a loaded machine (its RustDDS thread acknowledges, not the
+            // node), short beside a 50 s lease.
+            ack_give_up_ms: 5000,
+            progress_lines: false,
             wait_for_subscribers: 0,
             wait_for_subscribers_timeout_ms: 30_000,
             exit_when_inputs_close: true,
@@ -129,6 +203,7 @@ impl Default for LiveOptions {
             // enough that a dead publisher does not hold a node for long.
             stamp_order_wait_ms: 5000,
             subscribers_wanted: BTreeMap::new(),
+            input_backlog_max_bytes: DEFAULT_INPUT_BACKLOG_BYTES,
         }
     }
 }
@@ -163,6 +238,11 @@ pub struct LiveSummary {
     pub reason: StopReason,
     /// The final counters (as last published on `/beeline/diagnostics`).
     pub diagnostics: NodeDiagnostics,
+    /// The most bytes the input backlog held at once (0 for a source).
+    pub backlog_peak_bytes: usize,
+    /// Per input topic: how many samples its writers had sent before the first this
+    /// process got from each ([`SequenceGaps::before_first`]).
+    pub before_first: Vec<(String, u64)>,
 }
 
 /// Registers SIGINT and SIGTERM to set the returned flag, which [`run`] polls.
@@ -332,6 +412,8 @@ struct OutputWriter {
     window: AckWindow,
     /// Matched readers, from the writer's publication-matched statuses.
     matched: usize,
+    /// Since a wait for acknowledgements was given up, until they all came again.
+    stalled: bool,
 }
 
 impl OutputWriter {
@@ -383,7 +465,8 @@ enum Taken {
 /// cannot hold while one slow message is handled (stereo_depth in a debug build spends
 /// seconds on one packet while its inputs come at thousands per second), and the
 /// writer, acknowledged, never slows down. Taking on this thread keeps the cache nearly
-/// empty; the samples wait in the shell (unbounded, logged when large) instead.
+/// empty; the samples wait in the shell instead, within the [`InputBacklog`] bound that
+/// this thread applies before it passes a sample on.
 struct InputTaker {
     stop: Arc<AtomicBool>,
     samples: std::sync::mpsc::Receiver<Taken>,
@@ -391,13 +474,18 @@ struct InputTaker {
 }
 
 impl InputTaker {
-    fn start(readers: Vec<InputDataReader>, node: &str) -> Result<InputTaker, RuntimeError> {
+    /// Takes `readers` (with, per port, whether it is latched) within `backlog`.
+    fn start(
+        readers: Vec<(InputDataReader, bool)>,
+        backlog: Arc<Mutex<InputBacklog>>,
+        node: &str,
+    ) -> Result<InputTaker, RuntimeError> {
         let stop = Arc::new(AtomicBool::new(false));
         let (sender, samples) = std::sync::mpsc::channel();
         let thread_stop = Arc::clone(&stop);
         let thread = std::thread::Builder::new()
             .name("input-taker".to_string())
-            .spawn(move || take_until_stopped(&readers, &sender, &thread_stop))
+            .spawn(move || take_until_stopped(&readers, &backlog, &sender, &thread_stop))
             .map_err(|source| RuntimeError::LiveDds {
                 node: node.to_string(),
                 what: "input taker thread".to_string(),
@@ -429,15 +517,17 @@ impl Drop for InputTaker {
 
 /// The taker thread's loop (see [`InputTaker`]): every reader in turn, up to a batch
 /// each so that one busy topic cannot starve the others, until `stop` is set or the
-/// shell's end of the channel is gone.
+/// shell's end of the channel is gone. A sample the backlog refuses is dropped here
+/// (and counted there).
 fn take_until_stopped(
-    readers: &[InputDataReader],
+    readers: &[(InputDataReader, bool)],
+    backlog: &Mutex<InputBacklog>,
     sender: &std::sync::mpsc::Sender<Taken>,
     stop: &AtomicBool,
 ) {
     while !stop.load(Ordering::SeqCst) {
         let mut taken = 0;
-        for (port, reader) in readers.iter().enumerate() {
+        for (port, (reader, latched)) in readers.iter().enumerate() {
             reader.drain_read_notifications();
             for _ in 0..TAKE_BATCH {
                 let item = match reader.try_take_one() {
@@ -457,6 +547,13 @@ fn take_until_stopped(
                     },
                 };
                 let undecodable = matches!(item, Taken::Undecodable { .. });
+                if let Taken::Sample { arrival, .. } = &item {
+                    let body_bytes = arrival.message.body.len();
+                    if !lock_backlog(backlog).admit(port, body_bytes, *latched) {
+                        taken += 1;
+                        continue;
+                    }
+                }
                 if sender.send(item).is_err() {
                     return;
                 }
@@ -470,6 +567,14 @@ fn take_until_stopped(
             std::thread::sleep(POLL_INTERVAL);
         }
     }
+}
+
+/// The backlog behind its lock; a panic elsewhere while it was held leaves plain
+/// counters, still usable.
+fn lock_backlog(backlog: &Mutex<InputBacklog>) -> std::sync::MutexGuard<'_, InputBacklog> {
+    backlog
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// One received message, before it is handed to the node.
@@ -490,6 +595,8 @@ struct Shell {
     /// The input readers, until [`Shell::drive_inputs`] hands them to the taker.
     readers: Vec<InputDataReader>,
     taker: Option<InputTaker>,
+    /// What waits for the node, shared with the taker thread.
+    backlog: Arc<Mutex<InputBacklog>>,
     outputs: Vec<OutputWriter>,
     diagnostics: DataWriter<RawCdr, RawCdrAdapter>,
     status_server: Server<StatusRequest, StatusResponse>,
@@ -514,6 +621,7 @@ pub fn run(
     check_name_count(config, "input", input_ports.len(), names.inputs.len())?;
     check_name_count(config, "output", output_ports.len(), names.outputs.len())?;
     check_name_count(config, "service", service_ports.len(), names.services.len())?;
+    options.validate(&config.full_name())?;
 
     let mut shell = Shell::open(
         config,
@@ -561,11 +669,13 @@ pub fn run(
     }
     shell.publish_outbox(&mut outbox, None, stop);
     shell.flush();
+    shell.print_progress();
     let diagnostics = shell.publish_diagnostics();
+    let backlog_peak_bytes = lock_backlog(&shell.backlog).peak_bytes();
     shell.logger.log(
         LogLevel::Info,
         &format!(
-            "stopped ({reason:?}): {}",
+            "stopped ({reason:?}): {}; input backlog peak {backlog_peak_bytes} bytes",
             describe_counts(&diagnostics.topics, &diagnostics.drops)
         ),
     );
@@ -587,9 +697,17 @@ pub fn run(
     std::thread::sleep(Duration::from_millis(LEAVE_ANNOUNCE_MS));
     shell.ros_node.stop_spinner();
     drop(spinner_thread);
+    let before_first = shell
+        .counters
+        .inputs
+        .iter()
+        .map(|(topic, _, gaps)| (topic.clone(), gaps.before_first()))
+        .collect();
     Ok(LiveSummary {
         reason,
         diagnostics,
+        backlog_peak_bytes,
+        before_first,
     })
 }
 
@@ -730,6 +848,7 @@ impl Shell {
                 writer,
                 window: AckWindow::new(options.ack_budget_bytes, options.ack_budget_messages),
                 matched: 0,
+                stalled: false,
             });
         }
         let diagnostics_port = Port::data::<NodeDiagnostics>(DIAGNOSTICS_TOPIC);
@@ -799,6 +918,7 @@ impl Shell {
             outputs: names.outputs.iter().map(|t| (t.clone(), 0)).collect(),
             ..Counters::default()
         };
+        let backlog = InputBacklog::new(options.input_backlog_max_bytes, inputs.len());
         Ok(Shell {
             participant,
             ros_node,
@@ -807,6 +927,7 @@ impl Shell {
             inputs,
             readers,
             taker: None,
+            backlog: Arc::new(Mutex::new(backlog)),
             outputs,
             diagnostics,
             status_server,
@@ -934,14 +1055,25 @@ impl Shell {
     /// whether or not they were taken. So the readers are taken on their own thread
     /// (`InputTaker`, even while the node handles a message) into the shell's own
     /// [`ArrivalQueue`]: a node slower than the network then makes the queue grow (and
-    /// says so), instead of having unread samples evicted from under it.
+    /// says so) up to [`LiveOptions::input_backlog_max_bytes`], beyond which new data
+    /// samples are dropped and counted per topic, instead of having unread samples
+    /// evicted from under it uncounted.
     fn drive_inputs(
         &mut self,
         node: &mut dyn Node,
         stop: &AtomicBool,
     ) -> Result<StopReason, RuntimeError> {
-        let readers = std::mem::take(&mut self.readers);
-        self.taker = Some(InputTaker::start(readers, &self.node_name)?);
+        let readers = std::mem::take(&mut self.readers)
+            .into_iter()
+            .zip(self.inputs.iter().map(|i| i.latched))
+            .collect();
+        self.taker = Some(InputTaker::start(
+            readers,
+            Arc::clone(&self.backlog),
+            &self.node_name,
+        )?);
+        let warn_from_bytes =
+            INPUT_BACKLOG_WARN_BYTES.min(self.options.input_backlog_max_bytes / 2);
         let mut next_diagnostics = Instant::now();
         let mut next_close_check = Instant::now();
         let mut pending: ArrivalQueue<(usize, [u8; 16]), Arrival> = ArrivalQueue::new();
@@ -953,7 +1085,8 @@ impl Shell {
         );
         let mut waiting_since: Option<Instant> = None;
         let mut last_arrival = Instant::now();
-        let mut backlog_warn_bytes = INPUT_BACKLOG_WARN_BYTES;
+        let mut backlog_warn_bytes = warn_from_bytes;
+        let mut drops_logged = 0;
         let order_wait = Duration::from_millis(self.options.stamp_order_wait_ms);
         // Like a source, a node publishes nothing before its outputs have their wanted
         // readers (a volatile message sent earlier would never reach a late reader);
@@ -968,6 +1101,8 @@ impl Shell {
             self.serve_requests(node);
             let now = Instant::now();
             if now >= next_diagnostics {
+                drops_logged = self.log_backlog_drops(drops_logged);
+                self.print_progress();
                 self.publish_diagnostics();
                 next_diagnostics = now + Duration::from_millis(self.options.diagnostics_period_ms);
             }
@@ -980,19 +1115,23 @@ impl Shell {
                     merge.push(arrival.port, stamp_ns, arrival.message.body.len(), arrival);
                 }
             }
-            let waiting_bytes = pending.bytes() + merge.bytes();
+            let (waiting_bytes, waiting) = {
+                let backlog = lock_backlog(&self.backlog);
+                (backlog.bytes(), backlog.messages())
+            };
             if waiting_bytes >= backlog_warn_bytes {
                 self.logger.log(
                     LogLevel::Warn,
                     &format!(
-                        "{} message(s), {waiting_bytes} bytes wait for the node: it is slower \
-                         than its inputs, or (stamp order) an input is silent",
-                        pending.len() + merge.len(),
+                        "{waiting} message(s), {waiting_bytes} bytes wait for the node (at most \
+                         {} before new data is dropped): it is slower than its inputs, or \
+                         (stamp order) an input is silent",
+                        self.options.input_backlog_max_bytes
                     ),
                 );
                 backlog_warn_bytes = backlog_warn_bytes.saturating_mul(2);
-            } else if waiting_bytes < INPUT_BACKLOG_WARN_BYTES / 2 {
-                backlog_warn_bytes = INPUT_BACKLOG_WARN_BYTES;
+            } else if waiting_bytes < warn_from_bytes / 2 {
+                backlog_warn_bytes = warn_from_bytes;
             }
             if let Some(deadline) = gate_deadline {
                 match self.subscribers_short() {
@@ -1123,6 +1262,7 @@ impl Shell {
     }
 
     fn handle_arrival(&mut self, node: &mut dyn Node, arrival: Arrival, stop: &AtomicBool) {
+        lock_backlog(&self.backlog).release(arrival.message.body.len());
         let topic = self.inputs[arrival.port].topic.clone();
         let (_, received, gaps) = &mut self.counters.inputs[arrival.port];
         *received += 1;
@@ -1232,15 +1372,51 @@ impl Shell {
     }
 
     /// Blocks until every reader of output `port` acknowledged everything written,
-    /// retrying (and saying so) while they are slow, unless a stop is requested.
+    /// retrying (and saying so) while they are slow, unless a stop is requested or
+    /// [`LiveOptions::ack_give_up_ms`] passed; after a give-up only looks (without
+    /// waiting) until the readers have caught up again.
     fn wait_for_acknowledgments(&mut self, port: usize, stop: &AtomicBool) {
+        if self.outputs[port].stalled {
+            let output = &mut self.outputs[port];
+            output.window.acknowledged();
+            if let Ok(true) = output.writer.wait_for_acknowledgments(Duration::ZERO) {
+                output.stalled = false;
+                let message = format!(
+                    "{}: every reader acknowledges again; waiting for them as before",
+                    output.topic
+                );
+                self.logger.log(LogLevel::Info, &message);
+            }
+            return;
+        }
         let wait = Duration::from_millis(self.options.ack_wait_ms);
+        let give_up = Duration::from_millis(self.options.ack_give_up_ms);
         let started = Instant::now();
         loop {
             let output = &mut self.outputs[port];
-            match output.writer.wait_for_acknowledgments(wait) {
+            let left = give_up.saturating_sub(started.elapsed());
+            match output.writer.wait_for_acknowledgments(wait.min(left)) {
                 Ok(true) => {
                     output.window.acknowledged();
+                    return;
+                }
+                Ok(false) if started.elapsed() >= give_up => {
+                    output.window.acknowledged();
+                    output.stalled = true;
+                    let topic = output.topic.clone();
+                    self.counters.count_drop(
+                        &format!("gave up waiting for acknowledgements on {topic}"),
+                        1,
+                    );
+                    self.logger.log(
+                        LogLevel::Warn,
+                        &format!(
+                            "{topic}: a reader has acknowledged nothing for {} ms (dead, or \
+                             cut off); writing on without waiting until all readers acknowledge \
+                             again",
+                            give_up.as_millis()
+                        ),
+                    );
                     return;
                 }
                 Ok(false) => {
@@ -1302,6 +1478,56 @@ impl Shell {
         all_closed
     }
 
+    /// With [`LiveOptions::progress_lines`]: one `progress` line per input on stdout.
+    fn print_progress(&self) {
+        if !self.options.progress_lines {
+            return;
+        }
+        let mut out = std::io::stdout().lock();
+        for (topic, received, gaps) in &self.counters.inputs {
+            // A closed stdout (the launcher gone) is no reason to stop the node.
+            let _ = writeln!(
+                out,
+                "progress topic={topic} received={received} before_first={}",
+                gaps.before_first()
+            );
+        }
+        let _ = out.flush();
+    }
+
+    /// Copies the backlog's drop counts into the counters, one reason per input topic.
+    fn sync_backlog_drops(&mut self) {
+        let dropped = lock_backlog(&self.backlog).dropped().to_vec();
+        for (input, count) in self.inputs.iter().zip(dropped) {
+            if count > 0 {
+                self.counters
+                    .drops
+                    .insert(backlog_drop_reason(&input.topic), count);
+            }
+        }
+    }
+
+    /// Logs the samples the backlog dropped since `logged` were (a total); returns the
+    /// new total.
+    fn log_backlog_drops(&mut self, logged: u64) -> u64 {
+        let (total, peak) = {
+            let backlog = lock_backlog(&self.backlog);
+            (backlog.dropped_total(), backlog.peak_bytes())
+        };
+        if total > logged {
+            self.logger.log(
+                LogLevel::Warn,
+                &format!(
+                    "input backlog full ({} bytes, peak {peak}): {} new data sample(s) dropped, \
+                     {total} in all (counted per topic as \"input backlog full on TOPIC\")",
+                    self.options.input_backlog_max_bytes,
+                    total - logged
+                ),
+            );
+        }
+        total
+    }
+
     fn status(&self, only_topic: &str) -> GetNodeStatusResponse {
         GetNodeStatusResponse {
             node: self.node_name.clone(),
@@ -1314,6 +1540,7 @@ impl Shell {
         loop {
             match self.status_server.receive_request() {
                 Ok(Some((id, StatusRequest(request)))) => {
+                    self.sync_backlog_drops();
                     let response = StatusResponse(self.status(&request.topic));
                     if let Err(e) = self.status_server.send_response(id, response) {
                         self.logger
@@ -1363,6 +1590,7 @@ impl Shell {
     }
 
     fn publish_diagnostics(&mut self) -> NodeDiagnostics {
+        self.sync_backlog_drops();
         let diagnostics = NodeDiagnostics {
             header: Header {
                 stamp: time_from_ns(self.counters.latest_stamp_ns),
@@ -1465,6 +1693,11 @@ const TAKE_BATCH: usize = 64;
 /// every doubling): 64 × 1 MiB event packets.
 const INPUT_BACKLOG_WARN_BYTES: usize = 64 << 20;
 
+/// The drop reason under which samples refused by a full input backlog are counted.
+pub fn backlog_drop_reason(topic: &str) -> String {
+    format!("input backlog full on {topic}")
+}
+
 /// Whether the first field of the port's message type is a `std_msgs/Header`.
 fn starts_with_header(port: &Port) -> bool {
     port.message
@@ -1522,6 +1755,54 @@ mod tests {
         let cdr = to_cdr(&packet).unwrap();
         assert_eq!(beeline_msgs_stamp_ns(&cdr), Some(12_000_000_345));
         assert_eq!(beeline_msgs_stamp_ns(&cdr[..6]), None);
+    }
+
+    #[test]
+    fn options_refuse_a_small_backlog_an_early_give_up_and_a_bad_speed() {
+        let defaults = LiveOptions::default();
+        assert!(defaults.validate("/n").is_ok());
+        assert_eq!(
+            defaults.input_backlog_max_bytes,
+            DEFAULT_INPUT_BACKLOG_BYTES
+        );
+        let small = LiveOptions {
+            input_backlog_max_bytes: MIN_INPUT_BACKLOG_BYTES - 1,
+            ..LiveOptions::default()
+        };
+        let message = small.validate("/tracker").unwrap_err().to_string();
+        assert!(
+            message.contains("/tracker")
+                && message.contains("input_backlog_max_bytes")
+                && message.contains("1048575"),
+            "{message}"
+        );
+        let at_minimum = LiveOptions {
+            input_backlog_max_bytes: MIN_INPUT_BACKLOG_BYTES,
+            ..LiveOptions::default()
+        };
+        assert!(at_minimum.validate("/n").is_ok());
+        let impatient = LiveOptions {
+            ack_give_up_ms: 1999,
+            ack_wait_ms: 2000,
+            ..LiveOptions::default()
+        };
+        let message = impatient.validate("/n").unwrap_err().to_string();
+        assert!(
+            message.contains("ack_give_up_ms") && message.contains("1999"),
+            "{message}"
+        );
+        for speed in [f64::NAN, -1.0, f64::INFINITY] {
+            let bad = LiveOptions {
+                speed,
+                ..LiveOptions::default()
+            };
+            let message = bad.validate("/n").unwrap_err().to_string();
+            assert!(message.contains("speed"), "{message}");
+        }
+        assert_eq!(
+            backlog_drop_reason("/left/events"),
+            "input backlog full on /left/events"
+        );
     }
 
     #[test]
