@@ -1,6 +1,6 @@
 //! The segmentation node: EventPacket in, the insect events as EventPacket out.
 
-use crate::core::{Classifier, ClassifierSettings, EventClass};
+use crate::core::{ClassifierSettings, EventClass, HeldClassifier, HeldEvent};
 use crate::error::SegmentationError;
 use crate::learned::{Backend, ClassifiedEvent, LearnedSegmenter, LearnedSettings, UnetModel};
 use beeline_msgs::ros::EventPacket;
@@ -23,21 +23,19 @@ pub struct Segmentation {
     model: Option<UnetModel>,
     /// Created with the first packet's geometry.
     state: Option<Stream>,
-    seq: u64,
 }
 
 #[derive(Debug)]
 struct Stream {
     geometry: Geometry,
     decoder: Evt3Decoder,
-    classifier: Classifier,
-    encoder: Evt3Encoder,
+    /// The classical classifier, holding back candidates' events until they are decided.
+    classifier: HeldClassifier,
+    /// The events it let out for one packet.
+    released: Vec<HeldEvent>,
+    output: Output,
     events: EventColumns,
     triggers: TriggerColumns,
-    insects: EventColumns,
-    /// Time of the last event handed to the encoder (µs): EVT 3.0 streams may step back
-    /// a few µs (the real samples do); the encoder needs time order.
-    last_t_us: i64,
     /// The learned backend (backend `unet`) and the events it classified in one packet.
     learned: Option<LearnedSegmenter>,
     classified: Vec<ClassifiedEvent>,
@@ -46,6 +44,8 @@ struct Stream {
     last_stamp_ns: i64,
     /// Sequence number of the learned backend's next output packet.
     learned_seq: u64,
+    /// Sequence number of the classical backend's next output packet.
+    seq: u64,
 }
 
 impl Segmentation {
@@ -83,7 +83,6 @@ impl Segmentation {
             learned,
             model,
             state: None,
-            seq: 0,
         }))
     }
 
@@ -100,12 +99,15 @@ impl Segmentation {
         let stream = self.state.get_or_insert_with(|| Stream {
             geometry,
             decoder: Evt3Decoder::new(Some(geometry)),
-            classifier: Classifier::new(self.settings, geometry.width, geometry.height),
-            encoder: Evt3Encoder::new(),
+            classifier: HeldClassifier::new(self.settings, geometry.width, geometry.height),
+            released: Vec::new(),
+            output: Output {
+                encoder: Evt3Encoder::new(),
+                insects: EventColumns::default(),
+                last_t_us: i64::MIN,
+            },
             events: EventColumns::default(),
             triggers: TriggerColumns::default(),
-            insects: EventColumns::default(),
-            last_t_us: i64::MIN,
             learned: model
                 .take()
                 .map(|m| LearnedSegmenter::new(m, learned, geometry.width, geometry.height)),
@@ -113,6 +115,7 @@ impl Segmentation {
             last_packet: EventPacket::default(),
             last_stamp_ns: i64::MIN,
             learned_seq: 0,
+            seq: 0,
         });
         if stream.geometry != geometry {
             return Err(SegmentationError::GeometryChanged {
@@ -155,7 +158,6 @@ impl Node for Segmentation {
             .map_err(|e| NodeError::new("bad geometry", e))?;
         stream.events.clear();
         stream.triggers.clear();
-        stream.insects.clear();
         let before = *stream.decoder.stats();
         stream
             .decoder
@@ -173,10 +175,6 @@ impl Node for Segmentation {
             "events outside the geometry",
             after.dropped_outside_geometry - before.dropped_outside_geometry,
         );
-        let mut counts = EventClassCounts {
-            header: packet.header.clone(),
-            ..EventClassCounts::default()
-        };
         let events = &stream.events;
         if let Some(learned) = stream.learned.as_mut() {
             stream.classified.clear();
@@ -209,38 +207,30 @@ impl Node for Segmentation {
             stream.last_stamp_ns = input.stamp_ns;
             return publish_classified(stream, input.stamp_ns, out);
         }
+        stream.released.clear();
+        let early = stream.classifier.released_early();
         for i in 0..events.len() {
             let (t, x, y, p) = (events.t_us[i], events.x[i], events.y[i], events.p[i]);
-            match stream.classifier.classify(t, x, y) {
-                EventClass::Noise => counts.noise += 1,
-                EventClass::Plant => counts.plant += 1,
-                EventClass::Insect => {
-                    counts.insect += 1;
-                    let t = t.max(stream.last_t_us);
-                    stream.last_t_us = t;
-                    stream.insects.push(t, x, y, p);
-                }
-            }
+            stream.classifier.push(t, x, y, p, &mut stream.released);
         }
-        let mut bytes = Vec::with_capacity(stream.insects.len() * 2 + 16);
-        stream.encoder.start_self_contained();
-        stream
-            .encoder
-            .encode(&stream.insects, &TriggerColumns::default(), &mut bytes)
-            .map_err(|e| NodeError::new("unencodable insect events", e))?;
-        let insect_packet = EventPacket {
+        out.count_dropped(
+            "events let out undecided beyond max_held_events (not dropped: their candidate's later verdict is lost)",
+            stream.classifier.released_early() - early,
+        );
+        stream.last_packet = EventPacket {
             header: packet.header.clone(),
             height: packet.height,
             width: packet.width,
-            seq: self.seq,
+            seq: packet.seq,
             time_base: packet.time_base,
-            encoding: "evt3".into(),
-            is_bigendian: false,
-            events: bytes,
+            encoding: packet.encoding.clone(),
+            is_bigendian: packet.is_bigendian,
+            events: Vec::new(),
         };
-        self.seq += 1;
-        out.publish(0, input.stamp_ns, &insect_packet)?;
-        out.publish(1, input.stamp_ns, &counts)
+        stream.last_stamp_ns = input.stamp_ns;
+        let seq = stream.seq;
+        stream.seq += 1;
+        publish_released(stream, seq, input.stamp_ns, out)
     }
 
     fn finish(&mut self, out: &mut Outbox) -> Result<(), NodeError> {
@@ -248,7 +238,15 @@ impl Node for Segmentation {
             return Ok(());
         };
         let Some(learned) = stream.learned.as_mut() else {
-            return Ok(());
+            // The classical classifier's held events go out in one last packet.
+            stream.released.clear();
+            stream.classifier.flush(&mut stream.released);
+            if stream.released.is_empty() {
+                return Ok(());
+            }
+            let (seq, stamp_ns) = (stream.seq, stream.last_stamp_ns);
+            stream.seq += 1;
+            return publish_released(stream, seq, stamp_ns, out);
         };
         stream.classified.clear();
         learned
@@ -262,6 +260,24 @@ impl Node for Segmentation {
     }
 }
 
+/// Publishes the insect events and the class counts of `stream.released` (what the
+/// classical classifier let out for one input packet, or its held events at the end),
+/// with the header of the last input packet.
+fn publish_released(
+    stream: &mut Stream,
+    seq: u64,
+    stamp_ns: i64,
+    out: &mut Outbox,
+) -> Result<(), NodeError> {
+    let events = stream
+        .released
+        .iter()
+        .map(|e| (e.t_us, e.x, e.y, e.p, e.class));
+    stream
+        .output
+        .publish(&stream.last_packet, events, seq, stamp_ns, out)
+}
+
 /// Publishes the insect events and the class counts of `stream.classified` (the learned
 /// backend's output of one input packet, or of the last window at the end), with the
 /// header of the last input packet.
@@ -270,41 +286,71 @@ fn publish_classified(
     stamp_ns: i64,
     out: &mut Outbox,
 ) -> Result<(), NodeError> {
-    let mut counts = EventClassCounts {
-        header: stream.last_packet.header.clone(),
-        ..EventClassCounts::default()
-    };
-    stream.insects.clear();
-    for e in &stream.classified {
-        match e.class {
-            EventClass::Noise => counts.noise += 1,
-            EventClass::Plant => counts.plant += 1,
-            EventClass::Insect => {
-                counts.insect += 1;
-                let t = e.t_us.max(stream.last_t_us);
-                stream.last_t_us = t;
-                stream.insects.push(t, e.x, e.y, e.p);
+    let events = stream
+        .classified
+        .iter()
+        .map(|e| (e.t_us, e.x, e.y, e.p, e.class));
+    let seq = stream.learned_seq;
+    stream.learned_seq += 1;
+    stream
+        .output
+        .publish(&stream.last_packet, events, seq, stamp_ns, out)
+}
+
+/// What encodes the insect events of the output packets.
+#[derive(Debug)]
+struct Output {
+    encoder: Evt3Encoder,
+    insects: EventColumns,
+    /// Time of the last event handed to the encoder (µs): EVT 3.0 streams may step back
+    /// a few µs (the real samples do); the encoder needs time order.
+    last_t_us: i64,
+}
+
+impl Output {
+    /// Publishes the insect events among `events` (`(t_us, x, y, p, class)`, in order)
+    /// and the counts of every class, with `template`'s header and geometry.
+    fn publish(
+        &mut self,
+        template: &EventPacket,
+        events: impl Iterator<Item = (i64, u16, u16, u8, EventClass)>,
+        seq: u64,
+        stamp_ns: i64,
+        out: &mut Outbox,
+    ) -> Result<(), NodeError> {
+        let mut counts = EventClassCounts {
+            header: template.header.clone(),
+            ..EventClassCounts::default()
+        };
+        self.insects.clear();
+        for (t_us, x, y, p, class) in events {
+            match class {
+                EventClass::Noise => counts.noise += 1,
+                EventClass::Plant => counts.plant += 1,
+                EventClass::Insect => {
+                    counts.insect += 1;
+                    let t = t_us.max(self.last_t_us);
+                    self.last_t_us = t;
+                    self.insects.push(t, x, y, p);
+                }
             }
         }
+        let mut bytes = Vec::with_capacity(self.insects.len() * 2 + 16);
+        self.encoder.start_self_contained();
+        self.encoder
+            .encode(&self.insects, &TriggerColumns::default(), &mut bytes)
+            .map_err(|e| NodeError::new("unencodable insect events", e))?;
+        let insect_packet = EventPacket {
+            header: template.header.clone(),
+            height: template.height,
+            width: template.width,
+            seq,
+            time_base: template.time_base,
+            encoding: "evt3".into(),
+            is_bigendian: false,
+            events: bytes,
+        };
+        out.publish(0, stamp_ns, &insect_packet)?;
+        out.publish(1, stamp_ns, &counts)
     }
-    let mut bytes = Vec::with_capacity(stream.insects.len() * 2 + 16);
-    stream.encoder.start_self_contained();
-    stream
-        .encoder
-        .encode(&stream.insects, &TriggerColumns::default(), &mut bytes)
-        .map_err(|e| NodeError::new("unencodable insect events", e))?;
-    let template = &stream.last_packet;
-    let insect_packet = EventPacket {
-        header: template.header.clone(),
-        height: template.height,
-        width: template.width,
-        seq: stream.learned_seq,
-        time_base: template.time_base,
-        encoding: "evt3".into(),
-        is_bigendian: false,
-        events: bytes,
-    };
-    stream.learned_seq += 1;
-    out.publish(0, stamp_ns, &insect_packet)?;
-    out.publish(1, stamp_ns, &counts)
 }

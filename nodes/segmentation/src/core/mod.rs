@@ -34,10 +34,18 @@
 //!    hovering insect can take with it: a plant swaying next to it is insect only
 //!    inside one gate, never chained from cell to cell. Otherwise supported events are
 //!    **plant**.
+//! 5. **Held classes** ([`HeldClassifier`], what the node runs): an event given to a
+//!    candidate still being tested (plant or noise so far) is held, with every event
+//!    after it, until the candidate is decided or `hold_us` has passed; if the candidate
+//!    is confirmed, its held events become insect (an insect's first events, before its
+//!    second blob test, are no longer lost). [`Classifier::classify`] alone gives the
+//!    classes as they come.
 
 mod grid;
+mod hold;
 
 use grid::{Cells, GateGrid};
+pub use hold::{HeldClassifier, HeldEvent};
 
 /// What an event is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,6 +77,11 @@ pub struct ClassifierSettings {
     pub confirm_tests: u32,
     pub blob_window_us: i64,
     pub max_blob_width_px: f64,
+    /// Longest time the held classifier ([`HeldClassifier`]) keeps an event whose
+    /// candidate track is still being tested (0: no holding, classes as they come).
+    pub hold_us: i64,
+    /// Most events the held classifier keeps at once (bounded memory in bursts).
+    pub max_held_events: usize,
 }
 
 /// Most insect tracks kept at once (bounded memory; a fast event that would start one
@@ -163,7 +176,20 @@ pub struct Classifier {
     tracks_started: u64,
     /// The track of the last event classified insect.
     last_track: Option<u64>,
+    /// The candidate track the last event was given to, while it is being tested: its
+    /// class becomes insect if that candidate is confirmed.
+    last_candidate: Option<u64>,
+    /// Candidates confirmed since the holder last took them (oldest first, at most
+    /// `MAX_CONFIRMATIONS`).
+    confirmations: Vec<u64>,
+    /// Candidates decided so far (confirmed or failed a test): the holder looks again at
+    /// what it holds when this moves.
+    decisions: u64,
 }
+
+/// Most confirmations kept for the holder: far more than the tracks that can be
+/// confirmed between two events (at most `MAX_TRACKS`).
+const MAX_CONFIRMATIONS: usize = 2 * MAX_TRACKS;
 
 /// The revisit state of one pixel, µs from the planes' origin.
 #[derive(Debug, Clone, Copy)]
@@ -230,6 +256,9 @@ impl Classifier {
             swept_us: i64::MIN / 4,
             tracks_started: 0,
             last_track: None,
+            last_candidate: None,
+            confirmations: Vec::new(),
+            decisions: 0,
         }
     }
 
@@ -243,6 +272,7 @@ impl Classifier {
         let s = self.settings;
         let r = self.relative(t_us);
         let pixel = y * self.width + x;
+        self.last_candidate = None;
         let supported = self.support(r, x, y) >= s.min_support;
         let class = if supported {
             let burst = &mut self.bursts[pixel];
@@ -260,6 +290,11 @@ impl Classifier {
             // insect): taken for insect inside a confirmed track, without moving it.
             EventClass::Insect
         } else {
+            if s.hold_us > 0 && self.grid.any_near(x, y) {
+                // Inside a candidate's gate: noise unless the candidate is confirmed
+                // (then, like the events in a confirmed gate, insect).
+                self.last_candidate = self.candidate_at(t_us, x as f32, y as f32);
+            }
             EventClass::Noise
         };
         self.last_us[pixel] = r as i32;
@@ -470,6 +505,51 @@ impl Classifier {
         across.max(0.0).sqrt() <= width && major.max(0.0).sqrt() <= 2.0 * width
     }
 
+    /// The candidate track the last event was given to while it was being tested
+    /// (`None` when the event went to no candidate, or the candidate had failed a test).
+    pub fn last_candidate(&self) -> Option<u64> {
+        self.last_candidate
+    }
+
+    /// Moves the serial numbers of the candidates confirmed since the last call to
+    /// `into` (oldest first).
+    pub fn take_confirmations(&mut self, into: &mut Vec<u64>) {
+        into.append(&mut self.confirmations);
+    }
+
+    /// Candidates decided so far (confirmed, or failed a blob test).
+    pub fn decisions(&self) -> u64 {
+        self.decisions
+    }
+
+    /// While the candidate `id` is still being tested at `t_us` (alive, neither
+    /// confirmed nor rejected): the last time it can be decided, µs (it expires after).
+    pub fn candidate_deadline(&self, t_us: i64, id: u64) -> Option<i64> {
+        let s = &self.settings;
+        self.tracks
+            .iter()
+            .find(|k| k.id == id && !k.confirmed && !k.rejected && k.alive(t_us, s))
+            .map(|k| k.born_us + s.confirm_window_us)
+    }
+
+    /// The nearest live candidate still being tested whose gate holds (x, y).
+    fn candidate_at(&self, t_us: i64, x: f32, y: f32) -> Option<u64> {
+        let s = &self.settings;
+        let mut nearest: Option<(u64, f32)> = None;
+        for k in &self.tracks {
+            let d = (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y);
+            if d <= self.gate_px2
+                && !k.confirmed
+                && !k.rejected
+                && nearest.is_none_or(|(_, best)| d < best)
+                && k.alive(t_us, s)
+            {
+                nearest = Some((k.id, d));
+            }
+        }
+        nearest.map(|(id, _)| id)
+    }
+
     /// Whether (x, y) lies in the gate of a confirmed, live track.
     fn in_confirmed_track(&self, t_us: i64, x: f32, y: f32) -> bool {
         let s = &self.settings;
@@ -533,6 +613,7 @@ impl Classifier {
                         k.passed += u32::from(compact);
                         k.confirmed = compact && k.passed >= s.confirm_tests;
                         k.rejected = !compact;
+                        self.decisions += u64::from(k.confirmed || k.rejected);
                         k.birth_x = k.x;
                         k.birth_y = k.y;
                     }
@@ -543,8 +624,17 @@ impl Classifier {
                 let class = if k.confirmed {
                     k.last_us = t_us;
                     self.last_track = Some(k.id);
+                    if !was_confirmed && s.hold_us > 0 {
+                        if self.confirmations.len() == MAX_CONFIRMATIONS {
+                            self.confirmations.remove(0);
+                        }
+                        self.confirmations.push(k.id);
+                    }
                     EventClass::Insect
                 } else {
+                    if !k.rejected {
+                        self.last_candidate = Some(k.id);
+                    }
                     EventClass::Plant
                 };
                 let cells = self.grid.cells(k.x, k.y);
@@ -575,6 +665,7 @@ impl Classifier {
                         id: self.tracks_started,
                         cells,
                     });
+                    self.last_candidate = Some(self.tracks_started);
                     self.tracks_started += 1;
                 }
                 EventClass::Plant

@@ -1,0 +1,214 @@
+//! Scores parameter sets of the classical classifier (held, as the node runs it) on
+//! recorded sessions with per-event truth labels (`beeline sim` writes them under
+//! `truth/labels/`): precision, recall and F1 of the insect class per session and camera
+//! and pooled, every set on the same decoded events. A development tool for sweeps; the
+//! figures in the README come from `beeline run` + `beeline score`.
+//!
+//!   cargo run --release -p segmentation --example sweep -- SESSION_DIR... \
+//!       [--params 'a=1,b=2;a=3']
+//!
+//! Each set is `name=value` pairs separated by commas; sets are separated by `;` (an
+//! empty set is the defaults). Markers count as not insect, like `beeline score`. With
+//! `--csv-dir D` the events are read from `D/{session name}_{camera}.csv` (`beeline
+//! events dump` output) instead of being decoded, so that a sweep keeps the events of
+//! one decoder version while the workspace's changes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a development tool, like a test
+
+use beeline_runtime::node::NodeConfig;
+use beeline_runtime::params::{ParamSet, ParamValue};
+use event_codec::{EventColumns, Evt3Decoder, RawHeader, TriggerColumns};
+use segmentation::core::{ClassifierSettings, EventClass, HeldClassifier};
+use std::path::Path;
+
+/// The label file's magic and palette entry size (the simulator's `BLLABEL2` format:
+/// magic, u8 index width, u32 palette length, palette of (u8 class, u32 id), indices).
+const LABEL_MAGIC: &[u8; 8] = b"BLLABEL2";
+const LABEL_RECORD_BYTES: usize = 5;
+/// The simulator's class number of an insect.
+const INSECT_CLASS: u8 = 3;
+
+/// Per event: the insect's id when it is an insect's.
+fn insect_labels(path: &Path) -> Vec<Option<u32>> {
+    let bytes = std::fs::read(path).expect("label file");
+    assert_eq!(&bytes[..8], LABEL_MAGIC, "{}", path.display());
+    let width = usize::from(bytes[8]);
+    let count = u32::from_le_bytes([bytes[9], bytes[10], bytes[11], bytes[12]]) as usize;
+    let palette: Vec<Option<u32>> = (0..count)
+        .map(|k| {
+            let r = &bytes[13 + k * LABEL_RECORD_BYTES..13 + (k + 1) * LABEL_RECORD_BYTES];
+            (r[0] == INSECT_CLASS).then(|| u32::from_le_bytes([r[1], r[2], r[3], r[4]]))
+        })
+        .collect();
+    let body = 13 + count * LABEL_RECORD_BYTES;
+    bytes[body..]
+        .chunks_exact(width)
+        .map(|c| {
+            let i = if width == 1 {
+                usize::from(c[0])
+            } else {
+                usize::from(u16::from_le_bytes([c[0], c[1]]))
+            };
+            palette[i]
+        })
+        .collect()
+}
+
+fn settings(text: &str) -> ClassifierSettings {
+    let mut params = ParamSet::new();
+    for pair in text.split(',').filter(|p| !p.trim().is_empty()) {
+        let (name, value) = pair.split_once('=').expect("name=value");
+        let (name, value) = (name.trim(), value.trim());
+        params.insert(name, ParamValue::parse(name, value).unwrap());
+    }
+    let config = NodeConfig {
+        name: "segmentation".into(),
+        namespace: "/left".into(),
+        params,
+    };
+    segmentation::config::from_node_config(&config).unwrap().0
+}
+
+#[derive(Default, Clone, Copy)]
+struct Score {
+    tp: u64,
+    fp: u64,
+    fn_: u64,
+}
+
+impl Score {
+    fn add(&mut self, o: Score) {
+        self.tp += o.tp;
+        self.fp += o.fp;
+        self.fn_ += o.fn_;
+    }
+    fn text(&self) -> String {
+        let p = self.tp as f64 / (self.tp + self.fp).max(1) as f64;
+        let r = self.tp as f64 / (self.tp + self.fn_).max(1) as f64;
+        let f = if p + r > 0.0 {
+            2.0 * p * r / (p + r)
+        } else {
+            0.0
+        };
+        format!("{p:.3} / {r:.3} / {f:.3}")
+    }
+}
+
+/// Prints, per insect and 250 ms, its events and the share kept (`SWEEP_TIMELINE`).
+fn timeline(out: &[segmentation::core::HeldEvent], labels: &[Option<u32>]) {
+    use std::collections::BTreeMap;
+    // (insect, bin) -> (events, kept, taken for noise)
+    let mut bins: BTreeMap<(u32, i64), (u64, u64, u64)> = BTreeMap::new();
+    for (e, l) in out.iter().zip(labels) {
+        if let Some(id) = l {
+            let b = bins.entry((*id, e.t_us / 250_000)).or_default();
+            b.0 += 1;
+            b.1 += u64::from(e.class == EventClass::Insect);
+            b.2 += u64::from(e.class == EventClass::Noise);
+        }
+    }
+    let mut line = String::new();
+    let mut current = None;
+    for ((id, bin), (n, kept, noise)) in bins {
+        if current != Some(id) {
+            if !line.is_empty() {
+                println!("{line}");
+            }
+            line = format!("insect {id}:");
+            current = Some(id);
+        }
+        line.push_str(&format!(
+            " {:.2}s:{n}/{:.0}%/n{:.0}%",
+            bin as f64 * 0.25,
+            100.0 * kept as f64 / n as f64,
+            100.0 * noise as f64 / n as f64
+        ));
+    }
+    println!("{line}");
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut sessions = Vec::new();
+    let mut sets_text = String::new();
+    let mut csv_dir: Option<String> = None;
+    let mut i = 0;
+    while i < args.len() {
+        if args[i] == "--csv-dir" {
+            csv_dir = Some(args[i + 1].clone());
+            i += 2;
+        } else if args[i] == "--params" {
+            sets_text = args[i + 1].clone();
+            i += 2;
+        } else {
+            sessions.push(args[i].clone());
+            i += 1;
+        }
+    }
+    let sets: Vec<&str> = sets_text.split(';').collect();
+    let all: Vec<ClassifierSettings> = sets.iter().map(|s| settings(s)).collect();
+    let mut pooled = vec![Score::default(); sets.len()];
+    for session in &sessions {
+        for camera in ["left", "right"] {
+            let dir = Path::new(session);
+            let bytes = std::fs::read(dir.join(format!("meas/{camera}.raw"))).unwrap();
+            let (header, offset) = RawHeader::parse(&bytes).unwrap();
+            let geometry = header.geometry.expect("geometry in the header");
+            let (mut events, mut triggers) = (EventColumns::default(), TriggerColumns::default());
+            if let Some(csv) = &csv_dir {
+                let name = dir.file_name().unwrap().to_string_lossy();
+                let text = std::fs::read_to_string(format!("{csv}/{name}_{camera}.csv")).unwrap();
+                for line in text.lines().skip(1) {
+                    let mut f = line.split(',');
+                    let mut next = || f.next().unwrap();
+                    let t: i64 = next().parse().unwrap();
+                    let x: u16 = next().parse().unwrap();
+                    let y: u16 = next().parse().unwrap();
+                    let p: u8 = next().parse().unwrap();
+                    events.push(t, x, y, p);
+                }
+            } else {
+                let mut decoder = Evt3Decoder::new(Some(geometry));
+                decoder.decode(&bytes[offset..], &mut events, &mut triggers);
+            }
+            let labels = insect_labels(&dir.join(format!("truth/labels/meas_{camera}.bin")));
+            assert_eq!(labels.len(), events.len(), "{session} {camera}");
+            let mut line = format!("{session} {camera}:");
+            for (k, s) in all.iter().enumerate() {
+                let mut classifier = HeldClassifier::new(*s, geometry.width, geometry.height);
+                let mut out = Vec::with_capacity(events.len());
+                for j in 0..events.len() {
+                    classifier.push(
+                        events.t_us[j],
+                        events.x[j],
+                        events.y[j],
+                        events.p[j],
+                        &mut out,
+                    );
+                }
+                classifier.flush(&mut out);
+                assert_eq!(out.len(), events.len());
+                let mut score = Score::default();
+                if k == 0 && std::env::var_os("SWEEP_TIMELINE").is_some() {
+                    timeline(&out, &labels);
+                }
+                for (e, truth) in out.iter().zip(&labels) {
+                    let truth = truth.is_some();
+                    let insect = e.class == EventClass::Insect;
+                    score.tp += u64::from(insect && truth);
+                    score.fp += u64::from(insect && !truth);
+                    score.fn_ += u64::from(!insect && truth);
+                }
+                pooled[k].add(score);
+                line.push_str(&format!("  [{k}] {}", score.text()));
+            }
+            println!("{line}");
+        }
+    }
+    for (k, set) in sets.iter().enumerate() {
+        println!(
+            "pooled [{k}] {:<60} P/R/F1 {}",
+            format!("'{set}'"),
+            pooled[k].text()
+        );
+    }
+}
