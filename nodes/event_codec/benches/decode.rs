@@ -435,8 +435,23 @@ fn main() {
             }
             other => panic!("BENCH_PROFILE={other}: expected looped3, sim, synth or evt2"),
         };
-        for _ in 0..3 {
+        // BENCH_PROFILE_REPS > 3 also prints each pass's CPU time, for quick A/B runs.
+        let reps: usize = std::env::var("BENCH_PROFILE_REPS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(3);
+        let mut cpu_ms = Vec::new();
+        for _ in 0..reps {
+            let before = thread_cpu();
             black_box(ours_evt3(&stream, geometry));
+            if let (Some(a), Some(b)) = (before, thread_cpu()) {
+                cpu_ms.push((b - a).as_secs_f64() * 1e3);
+            }
+        }
+        if reps > 3 && !cpu_ms.is_empty() {
+            let best = cpu_ms.iter().copied().fold(f64::INFINITY, f64::min);
+            let med = median(&mut cpu_ms);
+            println!("{only}: CPU ms per pass, median {med:.1}, best {best:.1}");
         }
         return;
     }

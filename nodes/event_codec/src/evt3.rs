@@ -261,8 +261,11 @@ impl State {
         let mut t = self.t_us;
         let mut y = self.y;
         let mut row_limit = self.row_limit();
-        for pair in pairs {
+        let mut backwards = 0u64;
+        let mut k = 0;
+        while let Some(pair) = pairs.get(k) {
             let w = u16::from_le_bytes(*pair);
+            k += 1;
             let kind = w >> 12;
             let value = w & 0x7FF;
             if kind & !word::ADDR_X == 0 {
@@ -289,8 +292,31 @@ impl State {
                     // TIME_HIGH starts its period at low 0 (and no backward step is counted).
                     let next = (t & !0xFFF) | i64::from(w & 0xFFF);
                     let time_known = row_limit != 0;
-                    self.stats.time_backwards += u64::from((next < t) & time_known);
+                    backwards += u64::from((next < t) & time_known);
                     t = next;
+                    // The commonest triple of a sparse stream (noise, an edge pixel alone at its
+                    // time): TIME_LOW, ADDR_Y, ADDR_X. Both following words are applied here,
+                    // saving two trips through the dispatch.
+                    let next_two = bytes.get(2 * k..2 * k + 4).map(<[u8; 4]>::try_from);
+                    if let Some(Ok(next_two)) = next_two {
+                        let two = u32::from_le_bytes(next_two);
+                        if two & 0xF000_F000 == 0x2000_0000 {
+                            y = (two & 0x7FF) as u16;
+                            let x = ((two >> 16) & 0x7FF) as u16;
+                            let i = slot(n);
+                            b.t_us[i] = t;
+                            b.x[i] = x;
+                            b.y[i] = y;
+                            b.p[i] = ((two >> 27) & 1) as u8;
+                            let keep = (y < row_limit) & (x < self.width);
+                            n += usize::from(keep);
+                            if !keep {
+                                self.y = y;
+                                self.drop_event(x, false);
+                            }
+                            k += 2;
+                        }
+                    }
                 }
                 word::VECT_BASE_X => {
                     self.base_x = value;
@@ -310,6 +336,7 @@ impl State {
         }
         self.t_us = t;
         self.y = y;
+        self.stats.time_backwards += backwards;
         n
     }
 

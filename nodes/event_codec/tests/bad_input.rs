@@ -254,6 +254,84 @@ fn evt3_events_outside_geometry_and_before_state_are_counted() {
     );
 }
 
+/// TIME_LOW, ADDR_Y, ADDR_X triples (the decoder applies the last two words together) give the
+/// same events and counters as the same words decoded one call per word, in every case: before
+/// time, row or column outside, a backward TIME_LOW, extra row/column pairs, a broken triple,
+/// and triples cut by the decoder's internal 32-word blocks.
+#[test]
+fn evt3_time_row_column_triples_decode_as_single_words() {
+    let g = Geometry {
+        width: 1280,
+        height: 720,
+    };
+    let mut ws = vec![
+        0x6010,
+        5,
+        0x2007, // before any TIME_HIGH: dropped
+        0x8123, // TIME_HIGH
+        0x6456,
+        700,
+        0x2800 | 1279, // kept, p 1
+        0x6457,
+        720,
+        0x2003, // y outside
+        0x6458,
+        3,
+        0x2000 | 1280, // x outside
+        0x6400,
+        4,
+        0x2004, // TIME_LOW back: kept, time_backwards
+        0x6401,
+        6,
+        0x2006,
+        7,
+        0x2807,
+        8,
+        0x2008, // extra pairs at one time
+        0x6402,
+        9,
+        10,
+        0x200A, // ADDR_Y twice: not a triple
+        0x6403,
+        11,
+        0x3000 | 12,
+        0x4001, // TIME_LOW, ADDR_Y, then a vector
+        0x6404,
+        0xE000,
+        0x2001, // OTHERS inside the triple
+    ];
+    // Triples starting at every offset across the 32-word block boundaries that follow.
+    for k in 0..40u16 {
+        ws.extend([0x6500 | k, 100 + k, 0x2000 | (200 + k)]);
+        if k % 3 == 0 {
+            ws.push(0x2000 | (300 + k));
+        }
+    }
+    let bytes = words(&ws);
+    let (whole, _, d) = decode3(&bytes, Some(g));
+    let mut one_by_one = EventColumns::default();
+    let mut single = Evt3Decoder::new(Some(g));
+    for word in bytes.chunks(2) {
+        single.decode(word, &mut one_by_one, &mut TriggerColumns::default());
+    }
+    assert_eq!(whole, one_by_one);
+    assert_eq!(d.stats(), single.stats());
+    let s = *d.stats();
+    assert_eq!(s.dropped_before_time, 1);
+    assert_eq!(s.dropped_outside_geometry, 2);
+    assert_eq!(s.time_backwards, 1);
+    assert_eq!(s.others_words, 1);
+    let t0 = (0x123 << 12) | 0x456;
+    assert_eq!(
+        (whole.t_us[0], whole.x[0], whole.y[0], whole.p[0]),
+        (t0, 1279, 700, 1)
+    );
+    assert_eq!(whole.x[1..9], [4, 6, 7, 8, 10, 12, 1, 200]);
+    assert_eq!(whole.p[1..5], [0, 0, 1, 0]);
+    assert_eq!(whole.y[7], 11); // the OTHERS word leaves the row of the previous triple
+    assert_eq!(s.events as usize, 8 + 40 + 14);
+}
+
 #[test]
 fn evt3_time_wraps_and_backward_steps() {
     let bytes = words(&[
