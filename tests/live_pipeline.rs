@@ -13,14 +13,15 @@
 //!
 //! A `harness = false` test like live_launch: it re-executes itself in a private
 //! network namespace (multicast loopback), then runs the real `beeline` binary. The
-//! simulated session is cached under the target directory, keyed by the binary.
+//! simulated session and the replay's results are cached under the target directory,
+//! keyed by the binary (live_support; live_faults and live_hosts share them).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may unwrap (house rules)
 #![forbid(unsafe_code)]
 
 #[path = "live_support.rs"]
 mod live_support;
 
-use live_support::{TestProcess, IN_NETNS};
+use live_support::{beeline, compare_csv, csv_rows, run_checked, tail, TestProcess, IN_NETNS};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::Duration;
@@ -43,111 +44,6 @@ fn main() -> ExitCode {
         return live_support::reexec_in_netns("live_pipeline", &args);
     }
     live_support::run_scenarios(&[("live_equals_replay", live_equals_replay)])
-}
-
-fn beeline() -> Command {
-    let mut command = Command::new(env!("CARGO_BIN_EXE_beeline"));
-    command.env_remove("ROS_DOMAIN_ID");
-    command
-}
-
-fn run_checked(what: &str, mut command: Command) -> Result<String, String> {
-    let output = command.output().map_err(|e| format!("{what}: {e}"))?;
-    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-    if output.status.success() {
-        Ok(stdout)
-    } else {
-        Err(format!(
-            "{what} failed ({})\n--- stdout\n{stdout}\n--- stderr\n{}",
-            output.status,
-            String::from_utf8_lossy(&output.stderr)
-        ))
-    }
-}
-
-/// The small seed-1 session, simulated once per build of the binary and kept under the
-/// target directory (the sim takes longer than the replay).
-fn cached_session() -> Result<PathBuf, String> {
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_beeline"));
-    let meta = std::fs::metadata(&exe).map_err(|e| format!("{}: {e}", exe.display()))?;
-    let built = meta
-        .modified()
-        .ok()
-        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map_or(0, |d| d.as_secs());
-    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("live_pipeline_small_seed1_{}_{built}", meta.len()));
-    let yaml = cache.join("session.yaml");
-    if yaml.exists() {
-        return Ok(yaml);
-    }
-    let partial = cache.with_extension(format!("partial{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&partial);
-    let mut sim = beeline();
-    sim.args(["sim", "--seed", "1", "--preset", "small", "--out"])
-        .arg(&partial);
-    run_checked("beeline sim", sim)?;
-    // Another test process may have won the race; either copy is the same session.
-    if std::fs::rename(&partial, &cache).is_err() {
-        let _ = std::fs::remove_dir_all(&partial);
-    }
-    Ok(yaml)
-}
-
-/// One row of a result CSV: its id columns and its numeric columns.
-type CsvRow = (Vec<String>, Vec<f64>);
-
-/// The rows of a result CSV, comments and header skipped.
-fn csv_rows(path: &Path, id_columns: usize) -> Result<Vec<CsvRow>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut rows = Vec::new();
-    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
-        let fields: Vec<&str> = line.split(',').collect();
-        let ids = fields[..id_columns.min(fields.len())]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        let values = fields[id_columns.min(fields.len())..]
-            .iter()
-            .map(|v| {
-                v.parse::<f64>()
-                    .map_err(|e| format!("{}: {v:?}: {e}", path.display()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
-        rows.push((ids, values));
-    }
-    Ok(rows)
-}
-
-/// The first difference between the live and the replay CSV `name` beyond
-/// `CSV_TOLERANCE`, if any.
-fn compare_csv(live: &Path, replay: &Path, name: &str, id_columns: usize) -> Result<(), String> {
-    let a = csv_rows(&live.join(name), id_columns)?;
-    let b = csv_rows(&replay.join(name), id_columns)?;
-    if a.len() != b.len() {
-        return Err(format!(
-            "{name}: live has {} rows, replay {}",
-            a.len(),
-            b.len()
-        ));
-    }
-    for (row, ((ids_a, va), (ids_b, vb))) in a.iter().zip(&b).enumerate() {
-        if ids_a != ids_b || va.len() != vb.len() {
-            return Err(format!(
-                "{name} row {row}: live {ids_a:?} {va:?}, replay {ids_b:?} {vb:?}"
-            ));
-        }
-        if let Some((x, y)) = va
-            .iter()
-            .zip(vb)
-            .find(|(x, y)| (**x - **y).abs() > CSV_TOLERANCE)
-        {
-            return Err(format!(
-                "{name} row {row} ({ids_a:?}): live {x} vs replay {y}, beyond {CSV_TOLERANCE}"
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// Messages per topic of `bag` as rosbags reads it (`None` without the test Python).
@@ -196,13 +92,10 @@ fn our_counts(bag: &Path) -> Result<String, String> {
 }
 
 fn live_equals_replay() -> Result<(), String> {
-    let session = cached_session()?;
+    let session = live_support::cached_small_session()?;
+    let replay = live_support::cached_small_replay()?;
     let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
-    let replay = dir.path().join("replay");
     let live = dir.path().join("live");
-    let mut run = beeline();
-    run.arg("run").arg(&session).arg("--out").arg(&replay);
-    run_checked("beeline run", run)?;
 
     let launch_file =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../launch_yaml/live.launch.yaml");
@@ -217,16 +110,17 @@ fn live_equals_replay() -> Result<(), String> {
     let context = || {
         format!(
             "--- stdout (tail)\n{}\n--- stderr (tail)\n{}",
-            tail(&out),
-            tail(&err)
+            tail(&out, 60),
+            tail(&err, 60)
         )
     };
     if !ok {
         return Err(format!("the live launch failed\n{}", context()));
     }
-    compare_csv(&live, &replay, "trajectories.csv", 1)
+    compare_csv(&live, &replay, "trajectories.csv", 1, CSV_TOLERANCE)
         .map_err(|e| format!("{e}\n{}", context()))?;
-    compare_csv(&live, &replay, "visits.csv", 2).map_err(|e| format!("{e}\n{}", context()))?;
+    compare_csv(&live, &replay, "visits.csv", 2, CSV_TOLERANCE)
+        .map_err(|e| format!("{e}\n{}", context()))?;
     let trajectories = csv_rows(&replay.join("trajectories.csv"), 1)?;
     if trajectories.is_empty() {
         return Err("the replay found no trajectory: nothing was compared".to_string());
@@ -256,9 +150,4 @@ fn live_equals_replay() -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-fn tail(text: &str) -> String {
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(60)..].join("\n")
 }

@@ -269,3 +269,151 @@ pub fn processes_with_arg(arg: &str) -> Vec<u32> {
         })
         .collect()
 }
+
+/// The `beeline` binary under test, without the caller's `ROS_DOMAIN_ID`.
+pub fn beeline() -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_beeline"));
+    command.env_remove("ROS_DOMAIN_ID");
+    command
+}
+
+/// A directory under the target directory keyed by this build of the binary: what
+/// is kept there (a simulated session, a replay's results) is made once per build.
+fn build_cache(name: &str) -> Result<std::path::PathBuf, String> {
+    let exe = std::path::PathBuf::from(env!("CARGO_BIN_EXE_beeline"));
+    let meta = std::fs::metadata(&exe).map_err(|e| format!("{}: {e}", exe.display()))?;
+    let built = meta
+        .modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_secs());
+    Ok(std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("{name}_{}_{built}", meta.len())))
+}
+
+/// Runs `fill` into a fresh partial directory and renames it to `cache`; a test
+/// process that lost the race keeps the winner's (the same) contents.
+fn fill_cache(
+    cache: &std::path::Path,
+    fill: impl FnOnce(&std::path::Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let partial = cache.with_extension(format!("partial{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&partial);
+    fill(&partial)?;
+    if std::fs::rename(&partial, cache).is_err() {
+        let _ = std::fs::remove_dir_all(&partial);
+    }
+    Ok(())
+}
+
+/// Runs `command` to success; its stdout, or an error with both outputs.
+pub fn run_checked(what: &str, mut command: Command) -> Result<String, String> {
+    let output = command.output().map_err(|e| format!("{what}: {e}"))?;
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    if output.status.success() {
+        Ok(stdout)
+    } else {
+        Err(format!(
+            "{what} failed ({})\n--- stdout\n{stdout}\n--- stderr\n{}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr)
+        ))
+    }
+}
+
+/// The small seed-1 session (`beeline sim --seed 1 --preset small`), simulated once
+/// per build of the binary (the same cache as live_pipeline's).
+pub fn cached_small_session() -> Result<std::path::PathBuf, String> {
+    let cache = build_cache("live_pipeline_small_seed1")?;
+    let yaml = cache.join("session.yaml");
+    if !yaml.exists() {
+        fill_cache(&cache, |dir| {
+            let mut sim = beeline();
+            sim.args(["sim", "--seed", "1", "--preset", "small", "--out"])
+                .arg(dir);
+            run_checked("beeline sim", sim).map(|_| ())
+        })?;
+    }
+    Ok(yaml)
+}
+
+/// `beeline run` of [`cached_small_session`], once per build of the binary (a replay
+/// is deterministic: byte-identical for the same binary and session).
+pub fn cached_small_replay() -> Result<std::path::PathBuf, String> {
+    let session = cached_small_session()?;
+    let cache = build_cache("live_small_seed1_replay")?;
+    if !cache.join("trajectories.csv").exists() {
+        fill_cache(&cache, |dir| {
+            let mut run = beeline();
+            run.arg("run").arg(&session).arg("--out").arg(dir);
+            run_checked("beeline run", run).map(|_| ())
+        })?;
+    }
+    Ok(cache)
+}
+
+/// One row of a result CSV: its id columns and its numeric columns.
+pub type CsvRow = (Vec<String>, Vec<f64>);
+
+/// The rows of a result CSV, comments and header skipped.
+pub fn csv_rows(path: &std::path::Path, id_columns: usize) -> Result<Vec<CsvRow>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rows = Vec::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        let split = id_columns.min(fields.len());
+        let ids = fields[..split].iter().map(|s| s.to_string()).collect();
+        let values = fields[split..]
+            .iter()
+            .map(|v| {
+                v.parse::<f64>()
+                    .map_err(|e| format!("{}: {v:?}: {e}", path.display()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        rows.push((ids, values));
+    }
+    Ok(rows)
+}
+
+/// The first difference between result CSV `name` in `live` and in `replay` beyond
+/// `tolerance`, if any (same rows, same ids, values within `tolerance`).
+pub fn compare_csv(
+    live: &std::path::Path,
+    replay: &std::path::Path,
+    name: &str,
+    id_columns: usize,
+    tolerance: f64,
+) -> Result<(), String> {
+    let a = csv_rows(&live.join(name), id_columns)?;
+    let b = csv_rows(&replay.join(name), id_columns)?;
+    if a.len() != b.len() {
+        return Err(format!(
+            "{name}: live has {} rows, replay {}",
+            a.len(),
+            b.len()
+        ));
+    }
+    for (row, ((ids_a, va), (ids_b, vb))) in a.iter().zip(&b).enumerate() {
+        if ids_a != ids_b || va.len() != vb.len() {
+            return Err(format!(
+                "{name} row {row}: live {ids_a:?} {va:?}, replay {ids_b:?} {vb:?}"
+            ));
+        }
+        if let Some((x, y)) = va
+            .iter()
+            .zip(vb)
+            .find(|(x, y)| (**x - **y).abs() > tolerance)
+        {
+            return Err(format!(
+                "{name} row {row} ({ids_a:?}): live {x} vs replay {y}, beyond {tolerance}"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The last `lines` lines of `text`.
+pub fn tail(text: &str, lines: usize) -> String {
+    let all: Vec<&str> = text.lines().collect();
+    all[all.len().saturating_sub(lines)..].join("\n")
+}

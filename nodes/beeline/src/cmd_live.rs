@@ -92,6 +92,40 @@ pub struct LaunchArgs {
     /// the launch as usual.
     #[arg(long, default_value_t = 3)]
     pub respawn_limit: u32,
+    /// Start only the nodes whose fully qualified name matches PATTERN (`*` matches any
+    /// run of characters, e.g. `*/event_driver`); repeatable. The graph is still
+    /// wired from the whole file (subscriber counts, the recorder's topics), so the
+    /// other nodes can run on another host: one launch per host, same file.
+    #[arg(long, value_name = "PATTERN")]
+    pub only: Vec<String>,
+    /// Do not start the nodes whose fully qualified name matches PATTERN; repeatable.
+    #[arg(long, value_name = "PATTERN")]
+    pub skip: Vec<String>,
+}
+
+/// Whether `name` matches `pattern`, where `*` stands for any run of characters
+/// (none included) and everything else for itself.
+pub fn glob_matches(pattern: &str, name: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    let [first, middle @ .., last] = parts.as_slice() else {
+        return pattern == name;
+    };
+    let Some(mut rest) = name.strip_prefix(first) else {
+        return false;
+    };
+    for part in middle {
+        match rest.find(part) {
+            Some(at) => rest = &rest[at + part.len()..],
+            None => return false,
+        }
+    }
+    rest.ends_with(last)
+}
+
+/// Whether the launch starts node `name` under `--only` / `--skip`.
+fn selected(args: &LaunchArgs, name: &str) -> bool {
+    let included = args.only.is_empty() || args.only.iter().any(|p| glob_matches(p, name));
+    included && !args.skip.iter().any(|p| glob_matches(p, name))
 }
 
 /// The DDS domain from `ROS_DOMAIN_ID` (0 when unset), as ROS 2 reads it.
@@ -215,7 +249,7 @@ pub fn parse_launch_args(args: &LaunchArgs) -> anyhow::Result<Vec<(String, Strin
 /// What a launch that ended without error did.
 #[derive(Debug)]
 pub struct LaunchRun {
-    /// The nodes as started (with what the launcher added).
+    /// The nodes as started (with what the launcher added; `--only`/`--skip` applied).
     pub specs: Vec<NodeSpec>,
     /// The nodes' drops and lost messages from their `summary` lines (run.json's
     /// `dropped`: node → reason → count).
@@ -354,6 +388,15 @@ pub fn launch(
         }
         shell.append(&mut spec.args);
         spec.args = shell;
+    }
+    specs.retain(|spec| selected(args, &spec.fully_qualified_name()));
+    if specs.is_empty() {
+        bail!(
+            "--only {:?} --skip {:?} leave no node of {} to start",
+            args.only,
+            args.skip,
+            args.file.display()
+        );
     }
 
     let stop = live::install_stop_signals()?;
@@ -853,6 +896,25 @@ mod tests {
             missed_across(&later, &third),
             vec![("/insect_points".to_string(), 40)]
         );
+    }
+
+    #[test]
+    fn node_patterns_match_with_stars() {
+        assert!(glob_matches(
+            "*/event_driver",
+            "/calibration/left/event_driver"
+        ));
+        assert!(glob_matches("*/event_driver", "/left/event_driver"));
+        assert!(!glob_matches("*/event_driver", "/left/event_driver_2"));
+        assert!(glob_matches("/tracker", "/tracker"));
+        assert!(!glob_matches("/tracker", "/tracker2"));
+        assert!(glob_matches("/calibration/*", "/calibration/markers_3d"));
+        assert!(glob_matches("*left*", "/calibration/left/segmentation"));
+        assert!(!glob_matches("*left*", "/right/segmentation"));
+        assert!(glob_matches("*", "/anything"));
+        // The two ends may not overlap: "/a*a" needs two a's.
+        assert!(!glob_matches("/a*a", "/a"));
+        assert!(glob_matches("/a*a", "/aa"));
     }
 
     #[test]

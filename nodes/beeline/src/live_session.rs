@@ -6,7 +6,8 @@
 //! arguments (RAW recordings, camera_info, SfM model and images, flowers,
 //! `measurement_offset_ns`) are added to the command line's. Once the graph has ended
 //! by itself (not on SIGINT/SIGTERM), the recorder's bag is copied into DIR/bag and
-//! [`crate::cmd_run::write_results`] writes the rest, as after a replay. Without
+//! [`crate::cmd_run::write_results`] writes the rest, as after a replay (on a host
+//! whose `--only`/`--skip` leave out the recorder, nothing is written). Without
 //! `session:=` this is the plain launcher of [`crate::cmd_live`].
 
 use crate::cmd_live::{self, LaunchArgs};
@@ -60,8 +61,17 @@ pub fn run(args: &LaunchArgs, registry: &NodeRegistry) -> anyhow::Result<()> {
         .find_map(|s| match s.params.get("bag_dir") {
             Some(ParamValue::String(dir)) => Some(PathBuf::from(dir)),
             _ => None,
-        })
-        .context("session:= with out:= needs a recorder node (with bag_dir) in the launch")?;
+        });
+    let recording = match recording {
+        Some(recording) => recording,
+        // One host's part of a graph split with --only/--skip: the results are
+        // written where the recorder runs.
+        None if !(args.only.is_empty() && args.skip.is_empty()) => {
+            println!("beeline launch: no recorder among this host's nodes; no result files here");
+            return Ok(());
+        }
+        None => bail!("session:= with out:= needs a recorder node (with bag_dir) in the launch"),
+    };
     let summary = write_live_results(&out, &file, &session, &inputs, &recording, &run.report)?;
     println!("beeline launch: results in {}", out.display());
     for (what, value) in &summary.headline {
