@@ -294,11 +294,14 @@ impl State {
                     let time_known = row_limit != 0;
                     backwards += u64::from((next < t) & time_known);
                     t = next;
-                    // The commonest triple of a sparse stream (noise, an edge pixel alone at its
-                    // time): TIME_LOW, ADDR_Y, ADDR_X. Both following words are applied here,
-                    // saving two trips through the dispatch.
-                    let next_two = bytes.get(2 * k..2 * k + 4).map(<[u8; 4]>::try_from);
-                    if let Some(Ok(next_two)) = next_two {
+                    // A sparse stream (noise, edge pixels alone at their time) is mostly
+                    // TIME_LOW, ADDR_Y, ADDR_X triples, sometimes with more ADDR_Y, ADDR_X
+                    // pairs at one time: those are applied here (a pair with one 32-bit read
+                    // and test) until another kind of word comes, saving trips through the
+                    // dispatch above.
+                    while let Some(Ok(next_two)) =
+                        bytes.get(2 * k..2 * k + 4).map(<[u8; 4]>::try_from)
+                    {
                         let two = u32::from_le_bytes(next_two);
                         if two & 0xF000_F000 == 0x2000_0000 {
                             y = (two & 0x7FF) as u16;
@@ -308,13 +311,22 @@ impl State {
                             b.x[i] = x;
                             b.y[i] = y;
                             b.p[i] = ((two >> 27) & 1) as u8;
-                            let keep = (y < row_limit) & (x < self.width);
-                            n += usize::from(keep);
-                            if !keep {
+                            if (y < row_limit) & (x < self.width) {
+                                n += 1;
+                            } else {
                                 self.y = y;
                                 self.drop_event(x, false);
                             }
                             k += 2;
+                        } else if two & 0xF000 == 0x6000 {
+                            let next = (t & !0xFFF) | i64::from(two & 0xFFF);
+                            if next < t {
+                                backwards += u64::from(time_known);
+                            }
+                            t = next;
+                            k += 1;
+                        } else {
+                            break;
                         }
                     }
                 }

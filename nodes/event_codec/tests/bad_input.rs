@@ -268,6 +268,7 @@ fn evt3_time_row_column_triples_decode_as_single_words() {
         0x6010,
         5,
         0x2007, // before any TIME_HIGH: dropped
+        0x6005, // TIME_LOW back before any TIME_HIGH: not a backward step
         0x8123, // TIME_HIGH
         0x6456,
         700,
