@@ -1,5 +1,5 @@
-//! EVT 3.0: arbitrary bytes never panic; a split at any point decodes like the whole; the
-//! packet cutter keeps every event.
+//! EVT 3.0: arbitrary bytes never panic; a split at any point, and word-by-word decoding,
+//! give what the whole gives; the packet cutter keeps every event.
 #![no_main]
 
 use event_codec::{
@@ -25,6 +25,10 @@ fuzz_target!(|data: &[u8]| {
     let cut = usize::from(split).min(body.len());
     let parts = decode(&[&body[..cut], &body[cut..]]);
     assert_eq!(whole, parts);
+    // One call per word: the decoder cannot look ahead, so its fast paths (a TIME_LOW taking
+    // the ADDR_Y + ADDR_X after it, blocks of words) must agree with the word-by-word path.
+    let words: Vec<&[u8]> = body.chunks(2).collect();
+    assert_eq!(whole, decode(&words));
 
     let Ok(limits) = PacketLimits::new(i64::from(split) + 1, 32 + 2 * usize::from(split)) else {
         return;
