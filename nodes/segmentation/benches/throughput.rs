@@ -1,5 +1,6 @@
 //! Events per second through the segmentation stage on one core: the classifier alone
-//! (decoded events in, classes out) and the whole node (evt3 packets in, CDR messages
+//! (decoded events in, classes out), the held classifier with a 16 ms hold (the same,
+//! with candidates' events held until their tests decide them) and the whole node (evt3 packets in, CDR messages
 //! out: decode, classify, re-encode the insect events, counts), default parameters.
 //! The input is a synthetic 1280x720 scene made here (no simulator dependency): six
 //! fast compact insects, twelve stems swaying in place, and uniform sensor noise; the
@@ -12,10 +13,12 @@ use beeline_msgs::to_cdr;
 use beeline_runtime::node::{Input, NodeConfig, Outbox};
 use beeline_runtime::params::ParamSet;
 use event_codec::{EventColumns, Evt3Encoder, TriggerColumns};
-use segmentation::core::Classifier;
+use segmentation::core::{Classifier, ClassifierSettings, HeldClassifier};
 use segmentation::Segmentation;
 use std::time::Instant;
 
+/// Hold of the held-classifier row, µs (`candidate_hold_ms` 16).
+const HOLD_US: i64 = 16_000;
 /// Repetitions; the median is reported.
 const RUNS: usize = 5;
 /// Sensor size, pixels.
@@ -257,6 +260,25 @@ fn main() {
             })
         })
         .collect();
+    // The held classifier with a 16 ms hold (the node's default is no holding).
+    let held_settings = ClassifierSettings {
+        hold_us: HOLD_US,
+        ..settings
+    };
+    let mut held_out = Vec::with_capacity(events.len());
+    let held: Vec<(f64, Option<f64>)> = (0..RUNS)
+        .map(|_| {
+            let mut classifier = HeldClassifier::new(held_settings, WIDTH, HEIGHT);
+            held_out.clear();
+            rates(n, || {
+                for i in 0..events.len() {
+                    let (t, x, y, p) = (events.t_us[i], events.x[i], events.y[i], events.p[i]);
+                    classifier.push(t, x, y, p, &mut held_out);
+                }
+                classifier.flush(&mut held_out);
+            })
+        })
+        .collect();
     let packets = packets(&events);
     let node: Vec<(f64, Option<f64>)> = (0..RUNS)
         .map(|_| {
@@ -290,6 +312,12 @@ fn main() {
     let (wall, cpu) = median_of(&core);
     println!(
         "| classifier (decoded events) | {:.1} | {} |",
+        wall * 1e-6,
+        cell(cpu)
+    );
+    let (wall, cpu) = median_of(&held);
+    println!(
+        "| held classifier (decoded events, candidate_hold_ms 16) | {:.1} | {} |",
         wall * 1e-6,
         cell(cpu)
     );

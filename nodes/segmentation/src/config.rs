@@ -60,8 +60,8 @@ pub fn from_node_config(
         .doc("A candidate whose blob is wider than this across its motion (standard deviation) is a plant edge, not an insect.")
         .f64_in("max_blob_width_px", 7.0, 0.1..=1000.0)?;
     let candidate_hold_ms = p
-        .doc("Events of a candidate track being tested are held back up to this long (with every event after them) and become insect if it is confirmed; 0 turns holding off. Keep it at most half of stereo_depth's window_overlap_ms, or depth loses held events.")
-        .f64_in("candidate_hold_ms", 16.0, 0.0..=10_000.0)?;
+        .doc("Events of a candidate track being tested are held back up to this long (with every event after them) and become insect if it is confirmed; 0 (the default, see the README's figures) turns holding off. Keep it at most half of stereo_depth's window_overlap_ms (16 with its defaults), or depth loses held events.")
+        .f64_in("candidate_hold_ms", 0.0, 0.0..=10_000.0)?;
     let max_held_events = p
         .doc("Most events held back at once (bounded memory in bursts); beyond it the oldest go out with the class known so far.")
         .usize_in("max_held_events", 1_000_000, 1..=100_000_000)?;

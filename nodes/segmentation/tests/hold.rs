@@ -19,6 +19,8 @@ const STEP_US: i64 = 100;
 const DURATION_US: i64 = 150_000;
 /// Packet length for the node test, µs (the drivers' default).
 const PACKET_US: i64 = 10_000;
+/// Holding on, as stereo_depth's default context allows (the node's default is off).
+const HOLD: &[(&str, &str)] = &[("candidate_hold_ms", "16")];
 
 fn params(pairs: &[(&str, &str)]) -> ParamSet {
     let mut params = ParamSet::new();
@@ -82,6 +84,8 @@ fn held(settings: ClassifierSettings, events: &[(i64, u16, u16)]) -> Vec<HeldEve
 
 #[test]
 fn without_holding_the_classes_are_the_plain_classifiers() {
+    // The default is no holding.
+    assert_eq!(settings(&[]).hold_us, 0);
     let events = scene();
     let s = settings(&[("candidate_hold_ms", "0")]);
     let mut plain = Classifier::new(s, WIDTH, HEIGHT);
@@ -99,12 +103,12 @@ fn without_holding_the_classes_are_the_plain_classifiers() {
 
 #[test]
 fn a_confirmed_candidates_held_events_become_insect() {
-    // What the holder must give: the plain class, except for an event given to a
+    // With a 16 ms hold, what the holder must give: the plain class, except for an event given to a
     // candidate that is confirmed before the event is due (insect). Event i is due at
     // the first event j ≥ i at least `hold_us` after it (confirmations at j count: the
     // holder looks at them before letting events out).
     let events = scene();
-    let s = settings(&[]);
+    let s = settings(HOLD);
     let mut plain = Classifier::new(s, WIDTH, HEIGHT);
     let mut taken = Vec::new();
     let mut confirmed_at: Vec<(u64, usize)> = Vec::new();
@@ -220,12 +224,12 @@ fn packets(events: &[(i64, u16, u16)]) -> Vec<(i64, Vec<u8>)> {
 #[test]
 fn the_node_publishes_the_held_classes_and_flushes_at_the_end() {
     let events = scene();
-    let expected: Vec<(i64, u16, u16)> = held(settings(&[]), &events)
+    let expected: Vec<(i64, u16, u16)> = held(settings(HOLD), &events)
         .iter()
         .filter(|e| e.class == EventClass::Insect)
         .map(|e| (e.t_us, e.x, e.y))
         .collect();
-    let mut node = Segmentation::from_node_config(&config(&[])).unwrap();
+    let mut node = Segmentation::from_node_config(&config(HOLD)).unwrap();
     let mut outbox = Outbox::new();
     let mut published = Vec::new();
     let packets = packets(&events);

@@ -27,8 +27,18 @@ pub struct HeldEvent {
 #[derive(Debug, Clone, Copy)]
 struct Waiting {
     event: HeldEvent,
-    /// The candidate it went to (`None`: it waits only behind earlier events).
-    candidate: Option<u64>,
+    /// The candidate it went to (`NO_CANDIDATE`: it waits only behind earlier events).
+    candidate: u64,
+}
+
+/// `Waiting::candidate` of an event that went to no candidate (serial numbers count
+/// from 0 and never reach it).
+const NO_CANDIDATE: u64 = u64::MAX;
+
+impl Waiting {
+    fn candidate(&self) -> Option<u64> {
+        (self.candidate != NO_CANDIDATE).then_some(self.candidate)
+    }
 }
 
 /// What is known of a candidate that held events went to.
@@ -60,6 +70,11 @@ pub struct HeldClassifier {
     cached_decisions: u64,
     /// Latest event time seen, µs.
     now_us: i64,
+    /// The event at the front waits at least until this time, µs, unless a candidate
+    /// is decided (the classifier's decision count moves from `wait_decisions`) or the
+    /// queue is full: later events skip the release loop meanwhile.
+    wait_until_us: i64,
+    wait_decisions: u64,
     /// Events let out before their candidate was decided because `max_held_events`
     /// were held.
     released_early: u64,
@@ -78,6 +93,8 @@ impl HeldClassifier {
             cached: None,
             cached_decisions: 0,
             now_us: i64::MIN,
+            wait_until_us: i64::MIN,
+            wait_decisions: 0,
             released_early: 0,
         }
     }
@@ -102,18 +119,28 @@ impl HeldClassifier {
             self.confirmed.push_back(id);
         }
         let candidate = self.classifier.last_candidate();
-        if self.hold_us <= 0 || (candidate.is_none() && self.queue.is_empty()) {
+        let was_empty = self.queue.is_empty();
+        if self.hold_us <= 0 || (candidate.is_none() && was_empty) {
             out.push(event);
             return;
         }
-        self.queue.push_back(Waiting { event, candidate });
-        self.release(out);
+        self.queue.push_back(Waiting {
+            event,
+            candidate: candidate.unwrap_or(NO_CANDIDATE),
+        });
+        let unchanged = !was_empty
+            && self.now_us < self.wait_until_us
+            && self.classifier.decisions() == self.wait_decisions
+            && self.queue.len() <= self.max_held;
+        if !unchanged {
+            self.release(out);
+        }
     }
 
     /// Lets out every held event with what is known now (the end of the stream).
     pub fn flush(&mut self, out: &mut Vec<HeldEvent>) {
         while let Some(w) = self.queue.pop_front() {
-            let verdict = w.candidate.map(|id| self.verdict(id));
+            let verdict = w.candidate().map(|id| self.verdict(id));
             out.push(decided(w, verdict));
         }
     }
@@ -164,14 +191,19 @@ impl HeldClassifier {
     /// or they are `hold_us` old, or too many are held.
     fn release(&mut self, out: &mut Vec<HeldEvent>) {
         while let Some(&front) = self.queue.front() {
-            let verdict = front.candidate.map(|id| self.verdict(id));
-            if matches!(verdict, Some(Verdict::Open { .. }))
-                && self.now_us - front.event.t_us < self.hold_us
-            {
-                if self.queue.len() <= self.max_held {
-                    return;
+            let verdict = front.candidate().map(|id| self.verdict(id));
+            if let Some(Verdict::Open { deadline_us }) = verdict {
+                let due_us = front.event.t_us.saturating_add(self.hold_us);
+                if self.now_us < due_us {
+                    if self.queue.len() <= self.max_held {
+                        // Nothing changes for the front before this, unless a
+                        // candidate is decided.
+                        self.wait_until_us = due_us.min(deadline_us.saturating_add(1));
+                        self.wait_decisions = self.classifier.decisions();
+                        return;
+                    }
+                    self.released_early += 1;
                 }
-                self.released_early += 1;
             }
             self.queue.pop_front();
             out.push(decided(front, verdict));
