@@ -261,7 +261,6 @@ impl State {
         let mut t = self.t_us;
         let mut y = self.y;
         let mut row_limit = self.row_limit();
-        let mut backwards = 0u64;
         let mut k = 0;
         while let Some(pair) = pairs.get(k) {
             let w = u16::from_le_bytes(*pair);
@@ -292,15 +291,16 @@ impl State {
                     // TIME_HIGH starts its period at low 0 (and no backward step is counted).
                     let next = (t & !0xFFF) | i64::from(w & 0xFFF);
                     let time_known = row_limit != 0;
-                    backwards += u64::from((next < t) & time_known);
+                    self.stats.time_backwards += u64::from((next < t) & time_known);
                     t = next;
                     // A sparse stream (noise, edge pixels alone at their time) is mostly
                     // TIME_LOW, ADDR_Y, ADDR_X triples, sometimes with more ADDR_Y, ADDR_X
                     // pairs at one time: those are applied here (a pair with one 32-bit read
                     // and test) until another kind of word comes, saving trips through the
                     // dispatch above.
-                    while let Some(Ok(next_two)) =
-                        bytes.get(2 * k..2 * k + 4).map(<[u8; 4]>::try_from)
+                    while let Some(Ok(next_two)) = pairs
+                        .get(k..k + 2)
+                        .map(|p| <[u8; 4]>::try_from(p.as_flattened()))
                     {
                         let two = u32::from_le_bytes(next_two);
                         if two & 0xF000_F000 == 0x2000_0000 {
@@ -321,7 +321,7 @@ impl State {
                         } else if two & 0xF000 == 0x6000 {
                             let next = (t & !0xFFF) | i64::from(two & 0xFFF);
                             if next < t {
-                                backwards += u64::from(time_known);
+                                self.stats.time_backwards += u64::from(time_known);
                             }
                             t = next;
                             k += 1;
@@ -348,7 +348,6 @@ impl State {
         }
         self.t_us = t;
         self.y = y;
-        self.stats.time_backwards += backwards;
         n
     }
 
