@@ -474,10 +474,10 @@ struct InputTaker {
 }
 
 impl InputTaker {
-    /// Takes `readers` (with, per port, whether it is latched) within `backlog`.
+    /// Takes `readers` (with, per port, whether it is latched) into `intake`.
     fn start(
         readers: Vec<(InputDataReader, bool)>,
-        backlog: Arc<Mutex<InputBacklog>>,
+        intake: Arc<Mutex<Intake>>,
         node: &str,
     ) -> Result<InputTaker, RuntimeError> {
         let stop = Arc::new(AtomicBool::new(false));
@@ -485,7 +485,7 @@ impl InputTaker {
         let thread_stop = Arc::clone(&stop);
         let thread = std::thread::Builder::new()
             .name("input-taker".to_string())
-            .spawn(move || take_until_stopped(&readers, &backlog, &sender, &thread_stop))
+            .spawn(move || take_until_stopped(&readers, &intake, &sender, &thread_stop))
             .map_err(|source| RuntimeError::LiveDds {
                 node: node.to_string(),
                 what: "input taker thread".to_string(),
@@ -517,11 +517,11 @@ impl Drop for InputTaker {
 
 /// The taker thread's loop (see [`InputTaker`]): every reader in turn, up to a batch
 /// each so that one busy topic cannot starve the others, until `stop` is set or the
-/// shell's end of the channel is gone. A sample the backlog refuses is dropped here
-/// (and counted there).
+/// shell's end of the channel is gone. A sample the intake's backlog refuses is
+/// dropped here (and counted there).
 fn take_until_stopped(
     readers: &[(InputDataReader, bool)],
-    backlog: &Mutex<InputBacklog>,
+    intake: &Mutex<Intake>,
     sender: &std::sync::mpsc::Sender<Taken>,
     stop: &AtomicBool,
 ) {
@@ -549,7 +549,14 @@ fn take_until_stopped(
                 let undecodable = matches!(item, Taken::Undecodable { .. });
                 if let Taken::Sample { arrival, .. } = &item {
                     let body_bytes = arrival.message.body.len();
-                    if !lock_backlog(backlog).admit(port, body_bytes, *latched) {
+                    let admitted = lock_intake(intake).take(
+                        port,
+                        arrival.writer,
+                        arrival.sequence,
+                        body_bytes,
+                        *latched,
+                    );
+                    if !admitted {
                         taken += 1;
                         continue;
                     }
@@ -569,10 +576,56 @@ fn take_until_stopped(
     }
 }
 
-/// The backlog behind its lock; a panic elsewhere while it was held leaves plain
+/// What the taker thread shares with the node loop: the bound on what waits for the
+/// node, and every input's sequence accounting. Sequence numbers are observed here, at
+/// the take, in each writer's order, so a sample dropped for the bound is counted once
+/// (as a backlog drop) and not again as a gap in what reaches the node.
+#[derive(Debug)]
+struct Intake {
+    backlog: InputBacklog,
+    gaps: Vec<SequenceGaps>,
+    /// Gaps not yet logged by the node loop: (port, missing, sequence, writer); at
+    /// most [`GAP_REPORTS_KEPT`] (the counts are always complete).
+    gap_reports: Vec<(usize, u64, i64, [u8; 16])>,
+}
+
+/// How many unlogged gap reports [`Intake`] keeps between two looks of the loop.
+const GAP_REPORTS_KEPT: usize = 64;
+
+impl Intake {
+    fn new(max_bytes: usize, ports: usize) -> Self {
+        Intake {
+            backlog: InputBacklog::new(max_bytes, ports),
+            gaps: vec![SequenceGaps::new(); ports],
+            gap_reports: Vec::new(),
+        }
+    }
+
+    /// A sample taken from input `port`: its sequence is accounted for, then the
+    /// backlog takes it (true) or drops it (false).
+    fn take(
+        &mut self,
+        port: usize,
+        writer: [u8; 16],
+        sequence: i64,
+        body_bytes: usize,
+        latched: bool,
+    ) -> bool {
+        if let Some(gaps) = self.gaps.get_mut(port) {
+            if let SequenceStep::Gap { missing } = gaps.observe(writer, sequence) {
+                if self.gap_reports.len() < GAP_REPORTS_KEPT {
+                    self.gap_reports.push((port, missing, sequence, writer));
+                }
+            }
+        }
+        self.backlog.admit(port, body_bytes, latched)
+    }
+}
+
+/// The intake behind its lock; a panic elsewhere while it was held leaves plain
 /// counters, still usable.
-fn lock_backlog(backlog: &Mutex<InputBacklog>) -> std::sync::MutexGuard<'_, InputBacklog> {
-    backlog
+fn lock_intake(intake: &Mutex<Intake>) -> std::sync::MutexGuard<'_, Intake> {
+    intake
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
@@ -595,8 +648,8 @@ struct Shell {
     /// The input readers, until [`Shell::drive_inputs`] hands them to the taker.
     readers: Vec<InputDataReader>,
     taker: Option<InputTaker>,
-    /// What waits for the node, shared with the taker thread.
-    backlog: Arc<Mutex<InputBacklog>>,
+    /// What waits for the node and the sequence accounting, shared with the taker.
+    intake: Arc<Mutex<Intake>>,
     outputs: Vec<OutputWriter>,
     diagnostics: DataWriter<RawCdr, RawCdrAdapter>,
     status_server: Server<StatusRequest, StatusResponse>,
@@ -671,7 +724,7 @@ pub fn run(
     shell.flush();
     shell.print_progress();
     let diagnostics = shell.publish_diagnostics();
-    let backlog_peak_bytes = lock_backlog(&shell.backlog).peak_bytes();
+    let backlog_peak_bytes = lock_intake(&shell.intake).backlog.peak_bytes();
     shell.logger.log(
         LogLevel::Info,
         &format!(
@@ -918,7 +971,7 @@ impl Shell {
             outputs: names.outputs.iter().map(|t| (t.clone(), 0)).collect(),
             ..Counters::default()
         };
-        let backlog = InputBacklog::new(options.input_backlog_max_bytes, inputs.len());
+        let intake = Intake::new(options.input_backlog_max_bytes, inputs.len());
         Ok(Shell {
             participant,
             ros_node,
@@ -927,7 +980,7 @@ impl Shell {
             inputs,
             readers,
             taker: None,
-            backlog: Arc::new(Mutex::new(backlog)),
+            intake: Arc::new(Mutex::new(intake)),
             outputs,
             diagnostics,
             status_server,
@@ -1069,7 +1122,7 @@ impl Shell {
             .collect();
         self.taker = Some(InputTaker::start(
             readers,
-            Arc::clone(&self.backlog),
+            Arc::clone(&self.intake),
             &self.node_name,
         )?);
         let warn_from_bytes =
@@ -1101,6 +1154,9 @@ impl Shell {
             self.serve_requests(node);
             let now = Instant::now();
             if now >= next_diagnostics {
+                // Also while busy: a publisher that comes and goes while the node is
+                // never idle must still count as having been there.
+                self.inputs_closed();
                 drops_logged = self.log_backlog_drops(drops_logged);
                 self.print_progress();
                 self.publish_diagnostics();
@@ -1109,6 +1165,7 @@ impl Shell {
             if self.take_arrivals(&mut pending) > 0 {
                 last_arrival = now;
             }
+            self.log_gaps();
             if self.options.stamp_order {
                 while let Some(arrival) = pending.pop() {
                     let stamp_ns = self.arrival_stamp(&arrival);
@@ -1116,8 +1173,8 @@ impl Shell {
                 }
             }
             let (waiting_bytes, waiting) = {
-                let backlog = lock_backlog(&self.backlog);
-                (backlog.bytes(), backlog.messages())
+                let intake = lock_intake(&self.intake);
+                (intake.backlog.bytes(), intake.backlog.messages())
             };
             if waiting_bytes >= backlog_warn_bytes {
                 self.logger.log(
@@ -1262,20 +1319,11 @@ impl Shell {
     }
 
     fn handle_arrival(&mut self, node: &mut dyn Node, arrival: Arrival, stop: &AtomicBool) {
-        lock_backlog(&self.backlog).release(arrival.message.body.len());
+        lock_intake(&self.intake)
+            .backlog
+            .release(arrival.message.body.len());
         let topic = self.inputs[arrival.port].topic.clone();
-        let (_, received, gaps) = &mut self.counters.inputs[arrival.port];
-        *received += 1;
-        if let SequenceStep::Gap { missing } = gaps.observe(arrival.writer, arrival.sequence) {
-            self.logger.log(
-                LogLevel::Error,
-                &format!(
-                    "{topic}: {missing} message(s) lost before sequence number {} of writer {:02x?}",
-                    arrival.sequence,
-                    &arrival.writer[12..]
-                ),
-            );
-        }
+        self.counters.inputs[arrival.port].1 += 1;
         let cdr = arrival.message.to_serialized();
         // Messages without a header take the latest stamp seen, which keeps outputs
         // at or after their inputs.
@@ -1466,12 +1514,19 @@ impl Shell {
     /// True when every input had a publisher at some point and none is left.
     fn inputs_closed(&mut self) -> bool {
         let writers = self.participant.discovered_writers();
+        // A writer the taker took from proves a publisher, even when the backlog
+        // dropped all its samples (they never reach `take_arrivals`).
+        let seen: Vec<bool> = lock_intake(&self.intake)
+            .gaps
+            .iter()
+            .map(|g| g.writers() > 0)
+            .collect();
         let mut all_closed = true;
-        for input in &mut self.inputs {
+        for (port, input) in self.inputs.iter_mut().enumerate() {
             let present = writers
                 .iter()
                 .any(|w| w.publication_topic_data.topic_name == input.dds_topic);
-            input.had_publisher |= present;
+            input.had_publisher |= present || seen.get(port).copied().unwrap_or(false);
             input.present = present;
             all_closed &= input.had_publisher && !present;
         }
@@ -1479,10 +1534,11 @@ impl Shell {
     }
 
     /// With [`LiveOptions::progress_lines`]: one `progress` line per input on stdout.
-    fn print_progress(&self) {
+    fn print_progress(&mut self) {
         if !self.options.progress_lines {
             return;
         }
+        self.sync_intake();
         let mut out = std::io::stdout().lock();
         for (topic, received, gaps) in &self.counters.inputs {
             // A closed stdout (the launcher gone) is no reason to stop the node.
@@ -1495,9 +1551,32 @@ impl Shell {
         let _ = out.flush();
     }
 
-    /// Copies the backlog's drop counts into the counters, one reason per input topic.
-    fn sync_backlog_drops(&mut self) {
-        let dropped = lock_backlog(&self.backlog).dropped().to_vec();
+    /// Logs the sequence gaps the taker saw since the last look.
+    fn log_gaps(&mut self) {
+        let reports = std::mem::take(&mut lock_intake(&self.intake).gap_reports);
+        for (port, missing, sequence, writer) in reports {
+            let topic = self.inputs.get(port).map_or("?", |i| i.topic.as_str());
+            self.logger.log(
+                LogLevel::Error,
+                &format!(
+                    "{topic}: {missing} message(s) lost before sequence number {sequence} of \
+                     writer {:02x?}",
+                    &writer[12..]
+                ),
+            );
+        }
+    }
+
+    /// Copies the intake's counts into the counters: the backlog's drops (one reason
+    /// per input topic) and the sequence accounting.
+    fn sync_intake(&mut self) {
+        let (dropped, gaps) = {
+            let intake = lock_intake(&self.intake);
+            (intake.backlog.dropped().to_vec(), intake.gaps.clone())
+        };
+        for (counted, gaps) in self.counters.inputs.iter_mut().zip(gaps) {
+            counted.2 = gaps;
+        }
         for (input, count) in self.inputs.iter().zip(dropped) {
             if count > 0 {
                 self.counters
@@ -1511,8 +1590,8 @@ impl Shell {
     /// new total.
     fn log_backlog_drops(&mut self, logged: u64) -> u64 {
         let (total, peak) = {
-            let backlog = lock_backlog(&self.backlog);
-            (backlog.dropped_total(), backlog.peak_bytes())
+            let intake = lock_intake(&self.intake);
+            (intake.backlog.dropped_total(), intake.backlog.peak_bytes())
         };
         if total > logged {
             self.logger.log(
@@ -1540,7 +1619,7 @@ impl Shell {
         loop {
             match self.status_server.receive_request() {
                 Ok(Some((id, StatusRequest(request)))) => {
-                    self.sync_backlog_drops();
+                    self.sync_intake();
                     let response = StatusResponse(self.status(&request.topic));
                     if let Err(e) = self.status_server.send_response(id, response) {
                         self.logger
@@ -1590,7 +1669,7 @@ impl Shell {
     }
 
     fn publish_diagnostics(&mut self) -> NodeDiagnostics {
-        self.sync_backlog_drops();
+        self.sync_intake();
         let diagnostics = NodeDiagnostics {
             header: Header {
                 stamp: time_from_ns(self.counters.latest_stamp_ns),
@@ -1803,6 +1882,27 @@ mod tests {
             backlog_drop_reason("/left/events"),
             "input backlog full on /left/events"
         );
+    }
+
+    #[test]
+    fn a_sample_dropped_for_the_backlog_is_not_also_counted_as_lost() {
+        let writer = [7u8; 16];
+        let charge = InputBacklog::charge(100);
+        // Room for two 100-byte samples on one input.
+        let mut intake = Intake::new(2 * charge, 1);
+        assert!(intake.take(0, writer, 1, 100, false));
+        assert!(intake.take(0, writer, 2, 100, false));
+        assert!(!intake.take(0, writer, 3, 100, false), "full: dropped");
+        intake.backlog.release(100);
+        assert!(intake.take(0, writer, 4, 100, false));
+        assert_eq!(intake.backlog.dropped(), &[1]);
+        assert_eq!(intake.gaps[0].lost(), 0);
+        assert!(intake.gap_reports.is_empty());
+        // A real gap in the writer's sequence (5 and 6 never came) is lost.
+        intake.backlog.release(100);
+        assert!(intake.take(0, writer, 7, 100, false));
+        assert_eq!(intake.gaps[0].lost(), 2);
+        assert_eq!(intake.gap_reports, vec![(0, 2, 7, writer)]);
     }
 
     #[test]
