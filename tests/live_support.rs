@@ -303,7 +303,45 @@ fn fill_cache(
     if std::fs::rename(&partial, cache).is_err() {
         let _ = std::fs::remove_dir_all(&partial);
     }
+    remove_older_builds(cache);
     Ok(())
+}
+
+/// Deletes the caches of the same name made for earlier builds (`NAME_LEN_TIME`
+/// beside `cache`), so the target directory does not grow by a session per build.
+fn remove_older_builds(cache: &std::path::Path) {
+    let (Some(parent), Some(file)) = (cache.parent(), cache.file_name().and_then(|f| f.to_str()))
+    else {
+        return;
+    };
+    // NAME_LEN_TIME: the name is everything before the last two fields.
+    let mut fields = file.rsplitn(3, '_');
+    let (Some(_), Some(_), Some(name)) = (fields.next(), fields.next(), fields.next()) else {
+        return;
+    };
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let other = entry.file_name();
+        let Some(other) = other.to_str() else {
+            continue;
+        };
+        let older = other != file
+            && other.strip_prefix(name).is_some_and(|rest| {
+                let mut parts = rest.trim_start_matches('_').split('_');
+                let digits = |p: Option<&str>| {
+                    p.is_some_and(|p| p.chars().all(|c| c.is_ascii_digit()) && !p.is_empty())
+                };
+                rest.starts_with('_')
+                    && digits(parts.next())
+                    && digits(parts.next())
+                    && parts.next().is_none()
+            });
+        if older {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// Runs `command` to success; its stdout, or an error with both outputs.
