@@ -11,6 +11,7 @@
 
 use crate::core::curve::Sample;
 use crate::core::segment::{Cube, Drops, SegmentParams};
+use std::collections::{BTreeMap, BTreeSet};
 
 /// A track before smoothing: one sample per time slice.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,6 +67,8 @@ fn velocity<'a>(mut blobs: impl Iterator<Item = &'a Blob> + Clone) -> [f64; 3] {
 /// The points of one slice's connected cubes.
 #[derive(Debug, Clone, Default)]
 struct Blob {
+    /// The time slice it belongs to (cube key).
+    slice: i64,
     count: u64,
     sum_t_ns: i128,
     min_t_ns: i64,
@@ -105,6 +108,7 @@ fn distance2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Spatial blobs of one slice's cubes (single linkage at `link_mod`).
 fn blobs_of_slice(cubes: &[Cube], link_mod: f64) -> Vec<Blob> {
+    let slice = cubes.first().map_or(0, |c| c.key.0);
     let n = cubes.len();
     let centroids: Vec<[f64; 3]> = cubes.iter().map(Cube::mean_mod).collect();
     let mut label: Vec<usize> = (0..n).collect();
@@ -133,6 +137,7 @@ fn blobs_of_slice(cubes: &[Cube], link_mod: f64) -> Vec<Blob> {
                 blobs.push((
                     r,
                     Blob {
+                        slice,
                         min_t_ns: i64::MAX,
                         max_t_ns: i64::MIN,
                         ..Blob::default()
@@ -168,7 +173,7 @@ struct Follower {
 /// slice centroids jitter by about a cube, so one displacement alone is a poor velocity.
 const VELOCITY_SMOOTHING: f64 = 0.3;
 
-fn follow(slices: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> {
+fn follow(slices: Vec<Vec<Blob>>, params: &SegmentParams, drops: &mut Drops) -> Vec<Vec<Blob>> {
     let gate2 = params.split_gate_mod.powi(2);
     let coast_ns = params.split_coast_ms * 1e6;
     let mut followers: Vec<Follower> = Vec::new();
@@ -230,7 +235,134 @@ fn follow(slices: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> {
             }
         }
     }
-    stitch(followers.into_iter().map(|f| f.blobs).collect(), params)
+    let chains = stitch(followers.into_iter().map(|f| f.blobs).collect(), params);
+    merge_alternating(chains, params, drops)
+}
+
+/// Share of the slices of the sparser of two overlapping tracks (within their common time
+/// span) in which both hold a blob, up to which the two take turns rather than run side
+/// by side. Two insects in view at once both make events in almost every 3 ms slice; one
+/// insect whose blob the depth noise sometimes splits (a hovering insect's wrong
+/// disparities spread it over several cm in depth) gives two blobs in a few slices only,
+/// and the followers that lose it in between hand it back and forth.
+const MAX_SHARED_SLICE_SHARE: f64 = 0.25;
+
+/// Share of the slices of their common time span in which one of two such tracks holds a
+/// blob, from which they are one object handed back and forth: together they are seen as
+/// continuously as one insect in flight or hovering (a blob in almost every slice;
+/// measured 96-98 % where the followers of one hovering insect took turns, default preset
+/// seed 1 with `candidate_hold_ms` 16). A sparse track beside one that has a long silent
+/// stretch (clutter near a flower an insect sat at: 18-60 % measured, same preset) stays
+/// apart.
+const MIN_UNION_COVERAGE: f64 = 0.9;
+
+/// How two tracks of one cluster relate over their common time span: the share of the
+/// sparser one's slices there in which both hold a blob, the larger of the two median
+/// distances (mod units) from a blob of one to the other's blob nearest in time, and the
+/// share of the span's slices in which either holds a blob. `None` when their spans do not
+/// overlap.
+fn turn_taking(a: &[Blob], b: &[Blob]) -> Option<(f64, f64, f64)> {
+    let (a0, a1) = (a.first()?.slice, a.last()?.slice);
+    let (b0, b1) = (b.first()?.slice, b.last()?.slice);
+    let (from, to) = (a0.max(b0), a1.min(b1));
+    if from > to {
+        return None;
+    }
+    let within = |t: &[Blob]| -> Vec<usize> {
+        (0..t.len())
+            .filter(|&i| (from..=to).contains(&t[i].slice))
+            .collect()
+    };
+    let (ia, ib) = (within(a), within(b));
+    if ia.is_empty() || ib.is_empty() {
+        return None;
+    }
+    let slices_b: BTreeSet<i64> = ib.iter().map(|&i| b[i].slice).collect();
+    let shared = ia
+        .iter()
+        .filter(|&&i| slices_b.contains(&a[i].slice))
+        .count();
+    let share = shared as f64 / ia.len().min(ib.len()) as f64;
+    let coverage = (ia.len() + ib.len() - shared) as f64 / (to - from + 1) as f64;
+    // Median distance from the blobs `of` of `x` to the blob of `y` nearest in time.
+    let median_gap = |x: &[Blob], of: &[usize], y: &[Blob]| -> f64 {
+        let mut d: Vec<f64> = of
+            .iter()
+            .map(|&i| {
+                let t = x[i].mean_t_ns();
+                let k = y.partition_point(|q| q.mean_t_ns() < t);
+                [k.checked_sub(1), Some(k)]
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|k| y.get(k))
+                    .min_by(|p, q| {
+                        (p.mean_t_ns() - t)
+                            .abs()
+                            .total_cmp(&(q.mean_t_ns() - t).abs())
+                    })
+                    .map_or(f64::INFINITY, |q| {
+                        distance2(&x[i].mean_mod(), &q.mean_mod()).sqrt()
+                    })
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d.get(d.len() / 2).copied().unwrap_or(f64::INFINITY)
+    };
+    let distance = median_gap(a, &ia, b).max(median_gap(b, &ib, a));
+    Some((share, distance, coverage))
+}
+
+/// Merges tracks of one cluster that take turns at one place (`turn_taking`: both hold a
+/// blob in at most `MAX_SHARED_SLICE_SHARE` of the sparser one's slices where their spans
+/// overlap, one of them in at least `MIN_UNION_COVERAGE` of those slices, and each stays
+/// within `rejoin_radius_mod` of the other, medians) into one, the
+/// nearest pair first: they are one insect whose followers lost and re-found it in turns,
+/// and kept apart they would be two trajectories at one spot at once (two visits of one
+/// flower). In a slice where both hold a blob the larger stays (the other is the depth
+/// noise's split-off part, dropped and counted as a side blob).
+fn merge_alternating(
+    mut chains: Vec<Vec<Blob>>,
+    params: &SegmentParams,
+    drops: &mut Drops,
+) -> Vec<Vec<Blob>> {
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..chains.len() {
+            for j in i + 1..chains.len() {
+                let Some((share, distance, coverage)) = turn_taking(&chains[i], &chains[j]) else {
+                    continue;
+                };
+                let takes_turns = share <= MAX_SHARED_SLICE_SHARE
+                    && coverage >= MIN_UNION_COVERAGE
+                    && distance <= params.rejoin_radius_mod;
+                if takes_turns && best.is_none_or(|(d, _, _)| distance < d) {
+                    best = Some((distance, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else {
+            return chains;
+        };
+        let later = chains.remove(j);
+        let mut by_slice: BTreeMap<i64, Blob> = BTreeMap::new();
+        for blob in std::mem::take(&mut chains[i]).into_iter().chain(later) {
+            match by_slice.remove(&blob.slice) {
+                Some(other) => {
+                    let (keep, drop) = if other.count >= blob.count {
+                        (other, blob)
+                    } else {
+                        (blob, other)
+                    };
+                    drops.side_blob_points += drop.count;
+                    by_slice.insert(keep.slice, keep);
+                }
+                None => {
+                    by_slice.insert(blob.slice, blob);
+                }
+            }
+        }
+        chains[i] = by_slice.into_values().collect();
+    }
 }
 
 /// Joins a track that ended to one that began after it, within `gap_ms` and
@@ -411,7 +543,7 @@ pub(crate) fn tracks_of_cluster(
         }
         vec![track]
     } else {
-        follow(slices, params)
+        follow(slices, params, drops)
     };
     let min_duration_ns = params.min_duration_ms * 1e6;
     let reach_ns = params.link_distance_mod / params.time_scale_mod_per_ms * 1e6;
@@ -459,6 +591,104 @@ mod tests {
             start_velocity_mod_per_ms: [0.0; 3],
             end_velocity_mod_per_ms: [0.0; 3],
         }
+    }
+
+    /// A blob of `count` points at `at` (mod units) in slice `slice` (3 ms slices).
+    fn blob(slice: i64, at: [f64; 3], count: u64) -> Blob {
+        let t_ns = slice * 3_000_000 + 1_500_000;
+        let n = count as f64;
+        Blob {
+            slice,
+            count,
+            sum_t_ns: i128::from(t_ns) * i128::from(count),
+            min_t_ns: t_ns,
+            max_t_ns: t_ns,
+            sum_position_m: at.map(|c| c * 1e-3 * n),
+            sum_mod: at.map(|c| c * n),
+        }
+    }
+
+    /// A hovering insect's place in slice `slice`: jitter of ±4 mod units (a cube).
+    fn hover(slice: i64, at: [f64; 3]) -> [f64; 3] {
+        let phase = slice as f64 * 0.7;
+        [at[0] + 4.0 * phase.sin(), at[1] + 4.0 * phase.cos(), at[2]]
+    }
+
+    #[test]
+    fn one_insect_handed_back_and_forth_between_followers_is_one_track() {
+        let params = TrackerConfig::default().segment;
+        let at = [0.0, 0.0, 600.0];
+        // 200 slices, every one seen; the followers take turns every 20 slices, and in
+        // two slices the depth noise split the insect's blob (both hold one there).
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for slice in 0..200 {
+            let turn = if (slice / 20) % 2 == 0 {
+                &mut a
+            } else {
+                &mut b
+            };
+            turn.push(blob(slice, hover(slice, at), 20));
+        }
+        for slice in [10, 50] {
+            b.push(blob(slice, [at[0], at[1], at[2] + 20.0], 6));
+        }
+        b.sort_by_key(|x| x.slice);
+        let mut drops = Drops::default();
+        let merged = merge_alternating(vec![a, b], &params, &mut drops);
+        assert_eq!(merged.len(), 1);
+        assert_eq!(merged[0].len(), 200, "one blob per slice");
+        assert!(merged[0].windows(2).all(|w| w[0].slice < w[1].slice));
+        assert_eq!(drops.side_blob_points, 12, "the split-off parts");
+        assert!(merged[0].iter().all(|x| x.count == 20));
+    }
+
+    #[test]
+    fn two_insects_side_by_side_and_turns_far_apart_stay_apart() {
+        let params = TrackerConfig::default().segment;
+        let mut drops = Drops::default();
+        // Two insects hovering 15 mod units apart (about 2.5 cm at 1 m), both seen in
+        // every slice.
+        let a: Vec<Blob> = (0..200)
+            .map(|s| blob(s, hover(s, [0.0, 0.0, 600.0]), 20))
+            .collect();
+        let b: Vec<Blob> = (0..200)
+            .map(|s| blob(s, hover(s, [15.0, 0.0, 600.0]), 20))
+            .collect();
+        assert_eq!(merge_alternating(vec![a, b], &params, &mut drops).len(), 2);
+        // Two insects seen in turns, 100 mod units apart (beyond rejoin_radius_mod).
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for slice in 0..200 {
+            if (slice / 20) % 2 == 0 {
+                a.push(blob(slice, hover(slice, [0.0, 0.0, 600.0]), 20));
+            } else {
+                b.push(blob(slice, hover(slice, [100.0, 0.0, 600.0]), 20));
+            }
+        }
+        assert_eq!(merge_alternating(vec![a, b], &params, &mut drops).len(), 2);
+        assert_eq!(drops.side_blob_points, 0);
+    }
+
+    #[test]
+    fn a_sparse_track_beside_a_silent_stay_stays_apart() {
+        let params = TrackerConfig::default().segment;
+        let at = [0.0, 0.0, 600.0];
+        // An insect lands (seen in slices 0-29), sits silent, takes off (170-199); a
+        // sparse clutter track 8 mod units away has a blob every 10th slice from 15 to
+        // 185: they share 4 of its 18 slices (under MAX_SHARED_SLICE_SHARE) and stay
+        // close, but together they fill only 45 of the 171 slices they span.
+        let a: Vec<Blob> = (0..30)
+            .chain(170..200)
+            .map(|s| blob(s, hover(s, at), 20))
+            .collect();
+        let b: Vec<Blob> = (0..18)
+            .map(|k| 15 + 10 * k)
+            .map(|s| blob(s, [8.0, 0.0, 600.0], 5))
+            .collect();
+        let (share, distance, coverage) = turn_taking(&a, &b).unwrap();
+        assert!(share <= MAX_SHARED_SLICE_SHARE && distance <= params.rejoin_radius_mod);
+        assert!(coverage < MIN_UNION_COVERAGE, "{coverage}");
+        let mut drops = Drops::default();
+        assert_eq!(merge_alternating(vec![a, b], &params, &mut drops).len(), 2);
     }
 
     #[test]
