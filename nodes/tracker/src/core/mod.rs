@@ -177,26 +177,42 @@ impl Tracker {
             let Some(i) = next else {
                 break;
             };
-            let (end_ns, last_mod, end_velocity) = (
-                self.pending[i].0.end_ns,
-                self.pending[i].0.last_mod,
-                self.pending[i].0.end_velocity_mod_per_ms,
+            let end_ns = self.pending[i].0.end_ns;
+            let (gap_ns, unseen_speed, unseen_ms) = (
+                self.gap_ns,
+                self.unseen_max_speed_mod_per_ms,
+                self.unseen_motion_ms,
             );
-            let best = (0..self.pending.len())
+            // How well `later` continues `earlier`: the unseen-path distance², if it may.
+            let continues = |earlier: &RawTrack, later: &RawTrack| {
+                let gap = later.start_ns - earlier.end_ns;
+                let d2 = unseen_gap_distance2(
+                    &earlier.last_mod,
+                    &earlier.end_velocity_mod_per_ms,
+                    &later.first_mod,
+                    &later.start_velocity_mod_per_ms,
+                    unseen_speed,
+                    unseen_ms,
+                );
+                let new_cluster = later.cluster_start_ns > earlier.end_ns;
+                (new_cluster && gap > 0 && gap <= gap_ns && d2 <= radius2).then_some(d2)
+            };
+            let pending = &self.pending;
+            let best = (0..pending.len())
                 .filter_map(|j| {
-                    let t = &self.pending[j].0;
-                    let gap = t.start_ns - end_ns;
-                    let d2 = unseen_gap_distance2(
-                        &last_mod,
-                        &end_velocity,
-                        &t.first_mod,
-                        &t.start_velocity_mod_per_ms,
-                        self.unseen_max_speed_mod_per_ms,
-                        self.unseen_motion_ms,
-                    );
-                    let new_cluster = t.cluster_start_ns > end_ns;
-                    (j != i && new_cluster && gap > 0 && gap <= self.gap_ns && d2 <= radius2)
-                        .then_some((d2, t.start_ns, j))
+                    let t = &pending[j].0;
+                    let d2 = continues(&pending[i].0, t).filter(|_| j != i)?;
+                    // A track that went quiet later and continues into it better claims
+                    // it (two insects at one flower: the one that left unseen must not
+                    // take over the take-off of the one that came after it).
+                    let claimed = (0..pending.len()).any(|k| {
+                        k != i
+                            && k != j
+                            && !pending[k].1
+                            && continues(&pending[k].0, t).is_some_and(|dk| dk < d2)
+                            && pending[k].0.end_ns > end_ns
+                    });
+                    (!claimed).then_some((d2, t.start_ns, j))
                 })
                 .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
             match best {
@@ -265,6 +281,53 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A closed track from `start_s` to `end_s` that begins at `first` and ends at `last`
+    /// (mod units), standing still at either end, in a cluster of its own.
+    fn still_ended(start_s: f64, end_s: f64, first: [f64; 3], last: [f64; 3]) -> RawTrack {
+        let ns = |s: f64| (s * 1e9) as i64;
+        let sample = |t_s: f64, at: [f64; 3]| curve::Sample {
+            t_ns: ns(t_s),
+            position_m: at.map(|c| c * 1e-3),
+        };
+        RawTrack {
+            start_ns: ns(start_s),
+            end_ns: ns(end_s),
+            raw_point_count: 1000,
+            samples: vec![sample(start_s, first), sample(end_s, last)],
+            cluster_start_ns: ns(start_s),
+            first_mod: first,
+            last_mod: last,
+            start_velocity_mod_per_ms: [0.0; 3],
+            end_velocity_mod_per_ms: [0.0; 3],
+        }
+    }
+
+    #[test]
+    fn a_take_off_continues_the_insect_that_went_quiet_last_nearer_to_it() {
+        let config = crate::TrackerConfig::default();
+        let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
+        let flower = [0.0, 0.0, 600.0];
+        let near = |dx: f64| [flower[0] + dx, flower[1], flower[2]];
+        // Insect A went quiet at the flower at 1.0 s (and left unseen); insect B came,
+        // went quiet 3 mod units from it at 2.3 s; a take-off is first seen at 2.4 s, 4
+        // mod units from A's end and 1 from B's: both within rejoin_radius_mod (30).
+        tracker.pending = vec![
+            (still_ended(0.0, 1.0, near(-200.0), near(0.0)), false),
+            (still_ended(1.5, 2.3, near(200.0), near(3.0)), false),
+            (still_ended(2.4, 3.0, near(4.0), near(150.0)), false),
+        ];
+        tracker.sort_pending();
+        tracker.stitch_pending(true);
+        let spans: Vec<(i64, i64)> = tracker
+            .pending
+            .iter()
+            .map(|(t, _)| (t.start_ns / 100_000_000, t.end_ns / 100_000_000))
+            .collect();
+        // A stays alone; B takes the take-off (A ended first and used to take it).
+        assert_eq!(spans, vec![(0, 10), (15, 30)]);
+        assert!(tracker.pending.iter().all(|(_, settled)| *settled));
+    }
 
     #[test]
     fn unseen_landing_and_takeoff_paths_meet_where_the_insect_sat() {
