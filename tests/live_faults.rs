@@ -131,6 +131,10 @@ fn a_killed_tracker_is_restarted_and_the_gap_reported() -> Result<(), String> {
         .arg(format!("session:={}", session.display()))
         .arg(format!("out:={}", out_dir.display()))
         .arg(format!("speed:={SPEED}"))
+        // Writers give up on the killed tracker after 5 s instead of the default 20 s,
+        // to keep the test short; a live reader is never starved that long here (the
+        // tracker is idle between its few /insect_points).
+        .arg("ack_give_up_ms:=5000")
         .args(["--respawn", "/tracker"]);
     let started = Instant::now();
     let mut launch = TestProcess::spawn("beeline launch", command)?;

@@ -307,7 +307,8 @@ pub fn missed_across(earlier: &InputProgress, later: &InputProgress) -> Vec<(Str
 /// `session:=` expansion is `live_session`'s, in the beeline binary):
 /// - a declared `speed` argument is passed to every node as `--speed` (sources pace
 ///   their stamps at speed × real time; other nodes ignore it), and a declared
-///   `input_backlog_max_bytes` as `--input-backlog-max-bytes`.
+///   `input_backlog_max_bytes` as `--input-backlog-max-bytes` and `ack_give_up_ms` as
+///   `--ack-give-up-ms`.
 /// - a node publishes (a source: starts) only once each of its outputs has as many
 ///   matched subscribers as the launch has subscribers of it (`--wait-for`), so that
 ///   no reader that starts late misses a message.
@@ -358,6 +359,7 @@ pub fn launch(
         }
     }
     let backlog = declared("input_backlog_max_bytes").filter(|v| !v.trim().is_empty());
+    let ack_give_up = declared("ack_give_up_ms").filter(|v| !v.trim().is_empty());
     let wiring = graph_wiring(&plan, registry);
     let mut specs = plan.nodes.clone();
     for (index, spec) in specs.iter_mut().enumerate() {
@@ -374,6 +376,12 @@ pub fn launch(
             .filter(|_| !has(spec, "--input-backlog-max-bytes"))
         {
             shell.extend(["--input-backlog-max-bytes".to_string(), bytes.clone()]);
+        }
+        if let Some(ms) = ack_give_up
+            .as_ref()
+            .filter(|_| !has(spec, "--ack-give-up-ms"))
+        {
+            shell.extend(["--ack-give-up-ms".to_string(), ms.clone()]);
         }
         if is_recorder(spec) && !has(spec, "--arrival-order") {
             shell.push("--arrival-order".to_string());

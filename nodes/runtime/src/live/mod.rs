@@ -80,7 +80,9 @@ pub struct LiveOptions {
     /// again. A killed reader stays matched until its participant's lease expires
     /// (50 s in RustDDS 0.15) and never acknowledges; without this its writer, and
     /// everything upstream of it, would stand still that long. At least
-    /// `ack_wait_ms`.
+    /// `ack_wait_ms`. The default, 20 s, is well above what a live but starved reader
+    /// takes on a loaded machine (5 s was passed once in a CI rehearsal at load 10, with
+    /// nothing lost) and well below the lease.
     pub ack_give_up_ms: u64,
     /// Print `progress topic=T received=N before_first=M` on stdout for every input
     /// at each diagnostics period and at the end (the launcher reads them to report what a node that died
@@ -187,7 +189,7 @@ impl Default for LiveOptions {
             // Two and a half ack waits: far beyond the acknowledgement delay of a live
             // reader on a loaded machine (its RustDDS thread acknowledges, not the
             // node), short beside a 50 s lease.
-            ack_give_up_ms: 5000,
+            ack_give_up_ms: 20_000,
             progress_lines: false,
             wait_for_subscribers: 0,
             wait_for_subscribers_timeout_ms: 30_000,
