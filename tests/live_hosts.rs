@@ -15,20 +15,9 @@
 #[path = "live_support.rs"]
 mod live_support;
 
-use live_support::{beeline, compare_csv, csv_rows, tail, TestProcess};
+use live_support::{beeline, tail, TestProcess, LIVE_SPEED, LIVE_TIMEOUT};
 use std::path::PathBuf;
 use std::process::{Command, ExitCode, Stdio};
-use std::time::Duration;
-
-/// Drivers at this multiple of real time, as in live_pipeline.
-const SPEED: &str = "4";
-/// Bound on each host's launch (live_pipeline's single-host run: ~50 s on 2 busy
-/// cores in a debug build).
-const LIVE_TIMEOUT: Duration = Duration::from_secs(240);
-/// The CSVs print 6 decimals; the same computation on the same inputs prints the same
-/// digits, so this only allows a last-digit rounding flip (1e-6), with margin for the
-/// float parse (as live_pipeline).
-const CSV_TOLERANCE: f64 = 1.5e-6;
 
 fn main() -> ExitCode {
     if let Some(why) = cannot_make_namespaces() {
@@ -158,7 +147,7 @@ fn drivers_on_one_host_the_rest_on_another_equal_the_replay() -> Result<(), Stri
             .arg(&launch_file)
             .arg(format!("session:={}", session.display()))
             .arg(format!("out:={}", out.display()))
-            .arg(format!("speed:={SPEED}"))
+            .arg(format!("speed:={LIVE_SPEED}"))
             .args(select);
         command
     };
@@ -201,24 +190,7 @@ fn drivers_on_one_host_the_rest_on_another_equal_the_replay() -> Result<(), Stri
             context()
         ));
     }
-    compare_csv(&live, &replay, "trajectories.csv", 1, CSV_TOLERANCE)
-        .map_err(|e| format!("{e}\n{}", context()))?;
-    compare_csv(&live, &replay, "visits.csv", 2, CSV_TOLERANCE)
-        .map_err(|e| format!("{e}\n{}", context()))?;
-    if csv_rows(&replay.join("trajectories.csv"), 1)?.is_empty() {
-        return Err("the replay found no trajectory: nothing was compared".to_string());
-    }
-    let run_json = std::fs::read_to_string(live.join("run.json")).map_err(|e| e.to_string())?;
-    for bad in [
-        "messages lost on",
-        "stopped waiting for a silent input",
-        "input backlog full on",
-        "gave up waiting for acknowledgements",
-    ] {
-        if run_json.contains(bad) {
-            return Err(format!("live run.json reports \"{bad}\":\n{run_json}"));
-        }
-    }
+    live_support::expect_replay_results(&live, &replay, &context)?;
     // The recorder (on the workstation) got every driver packet over the link: as many
     // /left/events as the replay's bag.
     let counts = |dir: &std::path::Path| -> Result<Option<u64>, String> {

@@ -1,13 +1,13 @@
 //! Live = replay: the small simulated session (`beeline sim --preset small --seed 1`)
 //! through `beeline launch launch_yaml/live.launch.yaml` (every stage its own process
-//! over DDS, drivers at SPEED × real time, a recorder of every topic) gives the same
+//! over DDS, drivers at LIVE_SPEED × real time, a recorder of every topic) gives the same
 //! trajectories.csv and visits.csv as `beeline run` (the in-process replay).
 //!
 //! Why equality can hold at all: the live shell hands each node its inputs in the
 //! replay's order (latched inputs first, data inputs merged by stamp once every open
 //! input has a message waiting; `LiveOptions::stamp_order`), so every stage sees the
 //! same messages in the same order as in the replay. What the test allows is only the
-//! CSV's printing: see `CSV_TOLERANCE`. It also checks that nothing was lost or handled
+//! CSV's printing: see `live_support::CSV_TOLERANCE`. It also checks that nothing was lost or handled
 //! out of order (run.json's `dropped`), and that rosbags reads the recorder's bag with
 //! the same counts as our reader.
 //!
@@ -21,22 +21,9 @@
 #[path = "live_support.rs"]
 mod live_support;
 
-use live_support::{beeline, compare_csv, csv_rows, run_checked, tail, TestProcess, IN_NETNS};
+use live_support::{beeline, run_checked, tail, TestProcess, IN_NETNS, LIVE_SPEED, LIVE_TIMEOUT};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
-use std::time::Duration;
-
-/// Drivers publish at this multiple of real time: the session's 6 s of calibration
-/// (which runs beside the 4 s measurement) then takes 1.5 s, and the 16 processes on
-/// CI's 2 cores still keep up (the shell waits for acknowledgements, so a slow reader
-/// slows its writer down instead of losing messages).
-const SPEED: &str = "4";
-/// Bound on the live run (measured: well under a minute on 2 busy cores).
-const LIVE_TIMEOUT: Duration = Duration::from_secs(240);
-/// trajectories.csv and visits.csv print 6 decimals; the same computation on the same
-/// inputs prints the same digits, so this only allows a last-digit rounding flip
-/// (1e-6) from a different summation order, with margin for the float parse.
-const CSV_TOLERANCE: f64 = 1.5e-6;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
@@ -105,7 +92,7 @@ fn live_equals_replay() -> Result<(), String> {
         .arg(&launch_file)
         .arg(format!("session:={}", session.display()))
         .arg(format!("out:={}", live.display()))
-        .arg(format!("speed:={SPEED}"));
+        .arg(format!("speed:={LIVE_SPEED}"));
     let (ok, out, err) = TestProcess::spawn("beeline launch", command)?.wait(LIVE_TIMEOUT)?;
     let context = || {
         format!(
@@ -117,27 +104,8 @@ fn live_equals_replay() -> Result<(), String> {
     if !ok {
         return Err(format!("the live launch failed\n{}", context()));
     }
-    compare_csv(&live, &replay, "trajectories.csv", 1, CSV_TOLERANCE)
-        .map_err(|e| format!("{e}\n{}", context()))?;
-    compare_csv(&live, &replay, "visits.csv", 2, CSV_TOLERANCE)
-        .map_err(|e| format!("{e}\n{}", context()))?;
-    let trajectories = csv_rows(&replay.join("trajectories.csv"), 1)?;
-    if trajectories.is_empty() {
-        return Err("the replay found no trajectory: nothing was compared".to_string());
-    }
-
     // Nothing lost between the processes, nothing handled out of stamp order.
-    let run_json = std::fs::read_to_string(live.join("run.json")).map_err(|e| e.to_string())?;
-    for bad in [
-        "messages lost on",
-        "stopped waiting for a silent input",
-        "input backlog full on",
-        "gave up waiting for acknowledgements",
-    ] {
-        if run_json.contains(bad) {
-            return Err(format!("live run.json reports \"{bad}\":\n{run_json}"));
-        }
-    }
+    live_support::expect_replay_results(&live, &replay, &context)?;
 
     // The recorder's bag: rosbags and our reader agree on every topic's count.
     let recording = live.join("recording");

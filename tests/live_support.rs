@@ -413,6 +413,50 @@ pub fn csv_rows(path: &std::path::Path, id_columns: usize) -> Result<Vec<CsvRow>
     Ok(rows)
 }
 
+/// Drivers publish at this multiple of real time in the live tests that compare with the
+/// replay: the small session's 6 s of calibration (beside its 4 s measurement) then take
+/// 1.5 s, and the 16 processes on CI's 2 cores still keep up (the shell waits for
+/// acknowledgements, so a slow reader slows its writer down instead of losing messages).
+pub const LIVE_SPEED: &str = "4";
+/// Bound on one live launch of the small session (measured: well under a minute on 2
+/// busy cores in a debug build).
+pub const LIVE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(240);
+/// trajectories.csv and visits.csv print 6 decimals; the same computation on the same
+/// inputs prints the same digits, so this only allows a last-digit rounding flip (1e-6)
+/// from a different summation order, with margin for the float parse.
+pub const CSV_TOLERANCE: f64 = 1.5e-6;
+
+/// The live run in `live` gave the replay's results: trajectories.csv and visits.csv
+/// equal `replay`'s within [`CSV_TOLERANCE`] (and the replay found a trajectory, so
+/// something was compared), and run.json reports nothing lost between the processes,
+/// nothing handled out of stamp order, no backlog drop and no writer that gave up on
+/// its readers. `context` is appended to a failure (the launch's output).
+pub fn expect_replay_results(
+    live: &std::path::Path,
+    replay: &std::path::Path,
+    context: &dyn Fn() -> String,
+) -> Result<(), String> {
+    compare_csv(live, replay, "trajectories.csv", 1, CSV_TOLERANCE)
+        .map_err(|e| format!("{e}\n{}", context()))?;
+    compare_csv(live, replay, "visits.csv", 2, CSV_TOLERANCE)
+        .map_err(|e| format!("{e}\n{}", context()))?;
+    if csv_rows(&replay.join("trajectories.csv"), 1)?.is_empty() {
+        return Err("the replay found no trajectory: nothing was compared".to_string());
+    }
+    let run_json = std::fs::read_to_string(live.join("run.json")).map_err(|e| e.to_string())?;
+    for bad in [
+        "messages lost on",
+        "stopped waiting for a silent input",
+        "input backlog full on",
+        "gave up waiting for acknowledgements",
+    ] {
+        if run_json.contains(bad) {
+            return Err(format!("live run.json reports \"{bad}\":\n{run_json}"));
+        }
+    }
+    Ok(())
+}
+
 /// The first difference between result CSV `name` in `live` and in `replay` beyond
 /// `tolerance`, if any (same rows, same ids, values within `tolerance`).
 pub fn compare_csv(
