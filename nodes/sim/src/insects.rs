@@ -147,6 +147,9 @@ pub fn plan_insects(
     let duration = params.measurement_duration_s;
     let dt_s = 1.0 / params.trajectory_rate_hz;
     let mut rng = SimRng::for_stream(seed, "insects");
+    // Where at a flower each stay is (landing spot, hover centre): a stream of its own, so
+    // the paths, times and flowers drawn from `rng` do not depend on it.
+    let mut spot_rng = SimRng::for_stream(seed, "insect_spots");
     let plant_of = |flower: usize| {
         world.flowers[flower]
             .stem_id
@@ -201,10 +204,28 @@ pub fn plan_insects(
             let t_arrive_guess = b.now_s();
             let sway_at =
                 |t: f64| plant_of(flower).map_or(Vector3::zeros(), |p| p.sway.displacement_m(t));
-            // Landing spot: on the petals, a little above the disc.
-            let offset_dir = perpendicular(&head.normal);
-            let landing_offset = offset_dir * (0.4 * head.radius_m) + head.normal * (0.5 * size_m);
-            let hover_point = head.centre_m + Vector3::z() * ip.hover_height_m;
+            // Landing spot: on the petals at a random angle around the head's axis, a
+            // little above the disc; a hover is centred above the head, off to one side.
+            let (spot_fraction, spot_angle) = (
+                spot_rng.uniform(ip.landing_spot_fraction[0], ip.landing_spot_fraction[1]),
+                spot_rng.uniform(0.0, TAU),
+            );
+            let across = perpendicular(&head.normal);
+            let offset_dir =
+                across * spot_angle.cos() + head.normal.cross(&across) * spot_angle.sin();
+            let landing_offset =
+                offset_dir * (spot_fraction * head.radius_m) + head.normal * (0.5 * size_m);
+            let (spread_r, spread_angle) = (
+                ip.hover_spread_m * spot_rng.unit().sqrt(),
+                spot_rng.uniform(0.0, TAU),
+            );
+            let hover_point = head.centre_m
+                + Vector3::new(
+                    spread_r * spread_angle.cos(),
+                    spread_r * spread_angle.sin(),
+                    0.0,
+                )
+                + Vector3::z() * ip.hover_height_m;
             let target = if lands {
                 head.centre_m + landing_offset + sway_at(t_arrive_guess)
             } else {

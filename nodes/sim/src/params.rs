@@ -185,6 +185,12 @@ pub struct InsectParams {
     pub landing_probability: f64,
     /// Hover height above the flower head, metres.
     pub hover_height_m: f64,
+    /// Each hover is centred up to this far (metres, uniform over a disc) to the side of
+    /// the point above the flower centre, so insects at one flower do not share a point.
+    pub hover_spread_m: f64,
+    /// Distance of each landing spot from the flower centre as a fraction of the head
+    /// radius (range; the direction around the head's axis is uniform).
+    pub landing_spot_fraction: [f64; 2],
     /// Hover wander amplitude, metres.
     pub hover_wander_m: f64,
     /// Brightness of an insect (linear units; dark against the background).
@@ -320,6 +326,8 @@ impl Default for InsectParams {
             visits: [2, 4],
             landing_probability: 0.5,
             hover_height_m: 0.04,
+            hover_spread_m: 0.02,
+            landing_spot_fraction: [0.2, 0.8],
             hover_wander_m: 0.008,
             intensity: 0.12,
             start_fraction_max: 0.5,
@@ -668,6 +676,19 @@ impl SceneParams {
             "insects.intensity/hover_height_m/hover_wander_m",
             format!("{}/{}/{}", i.intensity, i.hover_height_m, i.hover_wander_m),
             "intensity > 0, the others >= 0",
+        )?;
+        check(
+            i.hover_spread_m >= 0.0 && i.hover_spread_m <= 1.0,
+            "insects.hover_spread_m",
+            i.hover_spread_m.to_string(),
+            "0..=1 (metres)",
+        )?;
+        let [spot_lo, spot_hi] = i.landing_spot_fraction;
+        check(
+            (0.0..=1.0).contains(&spot_lo) && (spot_lo..=1.0).contains(&spot_hi),
+            "insects.landing_spot_fraction",
+            format!("{:?}", i.landing_spot_fraction),
+            "0 <= low <= high <= 1 (fractions of the head radius)",
         )?;
         range(self.sfm_frame.scale, "sfm_frame.scale", 1e-3, 1e3)?;
         range(self.sfm_frame.yaw_deg, "sfm_frame.yaw_deg", -360.0, 360.0)?;
