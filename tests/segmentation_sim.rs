@@ -409,7 +409,10 @@ fn optimised_classifier_matches_the_reference_on_simulated_recordings() {
     // unsupported path inside confirmed gates), one camera each: every event gets the
     // class and the track the classifier gave before the speed-ups.
     let variants = scene_variants("small");
-    let settings = settings(ParamSet::new());
+    // The rest radius came after the reference was frozen: off for the comparison.
+    let mut params = ParamSet::new();
+    params.insert("rest_radius_px", ParamValue::Double(0.0));
+    let settings = settings(params);
     for (label, camera, seed) in [
         ("small, --wind strong", Camera::Left, 2),
         ("small, --noise-hz-per-px 1.0", Camera::Right, 4),

@@ -8,6 +8,8 @@
     min_insect_speed_px_s: 400.0
     insect_memory_ms: 100.0
     hover_max_ms: 6000.0
+    rest_after_ms: 30.0
+    rest_radius_px: 7.0
     revisit_gap_ms: 30.0
     revisit_window_ms: 2000.0
     track_radius_px: 12.0

@@ -27,6 +27,28 @@ const LABEL_RECORD_BYTES: usize = 5;
 /// The simulator's class number of an insect.
 const INSECT_CLASS: u8 = 3;
 
+/// Per event: the simulator's class number (0 noise, 1 marker, 2 plant, 3 insect).
+fn classes(path: &Path) -> Vec<u8> {
+    let bytes = std::fs::read(path).expect("label file");
+    let width = usize::from(bytes[8]);
+    let count = u32::from_le_bytes([bytes[9], bytes[10], bytes[11], bytes[12]]) as usize;
+    let palette: Vec<u8> = (0..count)
+        .map(|k| bytes[13 + k * LABEL_RECORD_BYTES])
+        .collect();
+    let body = 13 + count * LABEL_RECORD_BYTES;
+    bytes[body..]
+        .chunks_exact(width)
+        .map(|c| {
+            let i = if width == 1 {
+                usize::from(c[0])
+            } else {
+                usize::from(u16::from_le_bytes([c[0], c[1]]))
+            };
+            palette[i]
+        })
+        .collect()
+}
+
 /// Per event: the insect's id when it is an insect's.
 fn insect_labels(path: &Path) -> Vec<Option<u32>> {
     let bytes = std::fs::read(path).expect("label file");
@@ -126,6 +148,68 @@ fn timeline(out: &[segmentation::core::HeldEvent], labels: &[Option<u32>]) {
     println!("{line}");
 }
 
+/// Per insect: (t_s, speed m/s) from `truth/trajectories_event.csv`, sorted by time.
+fn insect_speeds(path: &Path) -> std::collections::BTreeMap<u32, Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(path).expect("truth trajectories");
+    let mut points: std::collections::BTreeMap<u32, Vec<(f64, [f64; 3])>> = Default::default();
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        points
+            .entry(f[0] as u32)
+            .or_default()
+            .push((f[1], [f[2], f[3], f[4]]));
+    }
+    points
+        .into_iter()
+        .map(|(id, p)| {
+            let speeds = p
+                .windows(2)
+                .map(|w| {
+                    let d: f64 = (0..3).map(|k| (w[1].1[k] - w[0].1[k]).powi(2)).sum();
+                    (w[0].0, d.sqrt() / (w[1].0 - w[0].0))
+                })
+                .collect();
+            (id, speeds)
+        })
+        .collect()
+}
+
+/// Speed classes of `by_speed` (upper bounds, m/s).
+const SPEED_BOUNDS: [f64; 5] = [0.02, 0.1, 0.3, 1.0, f64::INFINITY];
+
+/// Recall of insect events by the insect's true speed at the event (`SWEEP_BY_SPEED`).
+fn by_speed(
+    out: &[segmentation::core::HeldEvent],
+    labels: &[Option<u32>],
+    speeds: &std::collections::BTreeMap<u32, Vec<(f64, f64)>>,
+    totals: &mut [(u64, u64); 5],
+) -> String {
+    let mut here = [(0u64, 0u64); 5];
+    for (e, l) in out.iter().zip(labels) {
+        let Some(id) = l else { continue };
+        let Some(track) = speeds.get(id) else {
+            continue;
+        };
+        let t = e.t_us as f64 * 1e-6;
+        let i = track.partition_point(|(ts, _)| *ts <= t).saturating_sub(1);
+        let v = track.get(i).map_or(0.0, |s| s.1);
+        let class = SPEED_BOUNDS.iter().position(|b| v < *b).unwrap_or(4);
+        here[class].0 += 1;
+        here[class].1 += u64::from(e.class == EventClass::Insect);
+    }
+    let mut text = String::new();
+    for (k, (n, kept)) in here.iter().enumerate() {
+        totals[k].0 += n;
+        totals[k].1 += kept;
+        text.push_str(&format!(
+            " <{}:{n}/{:.0}%",
+            SPEED_BOUNDS[k],
+            100.0 * *kept as f64 / (*n).max(1) as f64
+        ));
+    }
+    text
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut sessions = Vec::new();
@@ -147,6 +231,7 @@ fn main() {
     let sets: Vec<&str> = sets_text.split(';').collect();
     let all: Vec<ClassifierSettings> = sets.iter().map(|s| settings(s)).collect();
     let mut pooled = vec![Score::default(); sets.len()];
+    let mut speed_totals = vec![[(0u64, 0u64); 5]; sets.len()];
     for session in &sessions {
         for camera in ["left", "right"] {
             let dir = Path::new(session);
@@ -191,6 +276,39 @@ fn main() {
                 if k == 0 && std::env::var_os("SWEEP_TIMELINE").is_some() {
                     timeline(&out, &labels);
                 }
+                if std::env::var_os("SWEEP_BY_SPEED").is_some() {
+                    let speeds = insect_speeds(&dir.join("truth/trajectories_event.csv"));
+                    let text = by_speed(&out, &labels, &speeds, &mut speed_totals[k]);
+                    println!("  [{k}] insect events by true speed (m/s): kept{text}");
+                    let truth = classes(&dir.join(format!("truth/labels/meas_{camera}.bin")));
+                    let mut false_insect = [0u64; 4];
+                    for (e, c) in out.iter().zip(&truth) {
+                        if e.class == EventClass::Insect && *c != INSECT_CLASS {
+                            false_insect[usize::from(*c).min(3)] += 1;
+                        }
+                    }
+                    println!(
+                        "  [{k}] taken for insect: {} noise, {} marker, {} plant",
+                        false_insect[0], false_insect[1], false_insect[2]
+                    );
+                    if std::env::var_os("SWEEP_FP_TIMELINE").is_some() {
+                        let mut bins = std::collections::BTreeMap::<i64, u64>::new();
+                        for (e, c) in out.iter().zip(&truth) {
+                            if e.class == EventClass::Insect && *c != INSECT_CLASS {
+                                *bins.entry(e.t_us / 250_000).or_default() += 1;
+                            }
+                        }
+                        let text: Vec<String> = bins
+                            .iter()
+                            .filter(|(_, n)| **n >= 200)
+                            .map(|(b, n)| format!("{:.2}s:{n}", *b as f64 * 0.25))
+                            .collect();
+                        println!(
+                            "  [{k}] false insect per 250 ms (>= 200): {}",
+                            text.join(" ")
+                        );
+                    }
+                }
                 for (e, truth) in out.iter().zip(&labels) {
                     let truth = truth.is_some();
                     let insect = e.class == EventClass::Insect;
@@ -210,5 +328,15 @@ fn main() {
             format!("'{set}'"),
             pooled[k].text()
         );
+        if std::env::var_os("SWEEP_BY_SPEED").is_some() {
+            let parts: Vec<String> = speed_totals[k]
+                .iter()
+                .zip(SPEED_BOUNDS)
+                .map(|((n, kept), b)| {
+                    format!("<{b}:{n}/{:.0}%", 100.0 * *kept as f64 / (*n).max(1) as f64)
+                })
+                .collect();
+            println!("pooled [{k}] kept by true speed (m/s): {}", parts.join(" "));
+        }
     }
 }

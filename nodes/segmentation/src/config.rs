@@ -32,6 +32,12 @@ pub fn from_node_config(
     let hover_max_ms = p
         .doc("...and one without a fast (flying) event for this long ends: how long a hovering or landed insect is followed.")
         .f64_in("hover_max_ms", 6000.0, 0.0..=600_000.0)?;
+    let rest_after_ms = p
+        .doc("An insect track without a fast event for this long is at rest (landed or hovering).")
+        .f64_in("rest_after_ms", 30.0, 0.0..=10_000.0)?;
+    let rest_radius_px = p
+        .doc("An event without neighbours this close to the centre of a track at rest is insect and keeps the track alive (a landed insect on a slowly swaying flower fires sparsely); 0 turns it off.")
+        .f64_in("rest_radius_px", 7.0, 0.0..=200.0)?;
     let revisit_gap_ms = p
         .doc("Supported events at one pixel further apart than this start a new visit (burst) of that pixel.")
         .f64_in("revisit_gap_ms", 30.0, 0.1..=10_000.0)?;
@@ -75,6 +81,8 @@ pub fn from_node_config(
             min_insect_speed_px_s,
             insect_memory_us: ms(insect_memory_ms),
             hover_max_us: ms(hover_max_ms),
+            rest_after_us: ms(rest_after_ms),
+            rest_radius_px,
             revisit_gap_us: ms(revisit_gap_ms),
             revisit_window_us: ms(revisit_window_ms),
             track_radius_px,

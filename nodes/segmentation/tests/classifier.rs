@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used)] // tests may unwrap (house rules)
 
 use beeline_runtime::node::NodeConfig;
-use beeline_runtime::params::ParamSet;
+use beeline_runtime::params::{ParamSet, ParamValue};
 use segmentation::core::{Classifier, EventClass};
 
 const WIDTH: u16 = 240;
@@ -21,10 +21,19 @@ const WARM_UP_US: i64 = 30_000;
 const MIN_INSECT_SHARE: f64 = 0.9;
 
 fn classifier() -> Classifier {
+    classifier_with(&[])
+}
+
+/// A classifier with the defaults but for `overrides` (name, value).
+fn classifier_with(overrides: &[(&str, &str)]) -> Classifier {
+    let mut params = ParamSet::new();
+    for (name, value) in overrides {
+        params.insert(*name, ParamValue::parse(name, value).unwrap());
+    }
     let config = NodeConfig {
         name: "segmentation".into(),
         namespace: "/left".into(),
-        params: ParamSet::new(),
+        params,
     };
     let (settings, _) = segmentation::config::from_node_config(&config).unwrap();
     Classifier::new(settings, WIDTH, HEIGHT)
@@ -107,4 +116,60 @@ fn planes_rebased_after_a_long_gap_classify_as_a_fresh_start() {
             "event at {t_us} µs, ({x}, {y})"
         );
     }
+}
+
+/// Shares of insect among the sparse events near and farther from a disc that flew and
+/// then landed: (near, within 3 px of where it sat; far, 10 px from it: inside the
+/// flying gate of 12 px, outside the rest radius of 7).
+fn landed_shares(classifier: &mut Classifier) -> (f64, f64) {
+    // Radius 4 px, 1000 px/s to the right for 100 ms, then still at (120, 60).
+    let flight = render(|t, x, y| {
+        let cx = 20.0 + 1000.0 * t.min(0.1);
+        (x - cx).powi(2) + (y - 60.0).powi(2) <= 16.0
+    });
+    for &(t_us, x, y) in &flight {
+        classifier.classify(t_us, x, y);
+    }
+    // On the landed insect (a slowly swaying flower moves it) events come one at a time,
+    // none with a neighbour: one every 5 ms for a second, each at another pixel within
+    // 3 px of it; and every 20 ms one 10 px away.
+    let near = [
+        (0i32, 0i32),
+        (2, 1),
+        (-1, 2),
+        (-3, 0),
+        (1, -2),
+        (3, 1),
+        (-2, -2),
+    ];
+    let (mut near_insect, mut near_total, mut far_insect, mut far_total) = (0, 0, 0, 0);
+    for k in 0..200i32 {
+        let t_us = 150_000 + i64::from(k) * 5_000;
+        let (dx, dy) = near[k as usize % near.len()];
+        let class = classifier.classify(t_us, (120 + dx) as u16, (60 + dy) as u16);
+        near_total += 1;
+        near_insect += u32::from(class == EventClass::Insect);
+        if k % 4 == 2 {
+            let class = classifier.classify(t_us + 1000, 120, 70);
+            far_total += 1;
+            far_insect += u32::from(class == EventClass::Insect);
+        }
+    }
+    (
+        f64::from(near_insect) / f64::from(near_total),
+        f64::from(far_insect) / f64::from(far_total),
+    )
+}
+
+#[test]
+fn a_landed_insect_firing_sparsely_stays_insect_near_where_it_sat() {
+    // The disc came to rest 50 ms before the sparse events start; without them the
+    // track would end after insect_memory_ms (100). Tolerance: all near events are
+    // expected insect, all far ones noise; 0.9 / 0.1 leave room for the first ones.
+    let (near, far) = landed_shares(&mut classifier());
+    assert!(near >= 0.9, "near share {near:.3}");
+    assert!(far <= 0.1, "far share {far:.3}");
+    // With rest_radius_px 0 nothing keeps the resting track alive: the events are noise.
+    let (near, _) = landed_shares(&mut classifier_with(&[("rest_radius_px", "0")]));
+    assert!(near <= 0.1, "near share without rest radius {near:.3}");
 }

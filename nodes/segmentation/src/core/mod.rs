@@ -29,7 +29,10 @@
 //!    started). The test keeps running at every doubling. Every event in a confirmed
 //!    track's gate is **insect** (slow ones too: a hovering or landed insect moves
 //!    slowly; unsupported ones too: an insect's edge pixel may lack neighbours) and
-//!    moves the centre (unsupported ones do not). A track ends `insect_memory_us` after
+//!    moves the centre (unsupported ones do not). A track without a fast event for
+//!    `rest_after_us` is at rest (landed, hovering): unsupported events count only
+//!    within `rest_radius_px` of its centre, and they keep it alive (a landed insect on
+//!    a slowly swaying flower fires sparsely). A track ends `insect_memory_us` after
 //!    its last event or `hover_max_us` after its last fast one. The gate bounds what a
 //!    hovering insect can take with it: a plant swaying next to it is insect only
 //!    inside one gate, never chained from cell to cell. Otherwise supported events are
@@ -68,6 +71,11 @@ pub struct ClassifierSettings {
     pub min_insect_speed_px_s: f64,
     pub insect_memory_us: i64,
     pub hover_max_us: i64,
+    /// A confirmed track without a fast event for this long is at rest.
+    pub rest_after_us: i64,
+    /// Unsupported events this close to the centre of a track at rest are insect and
+    /// keep it alive (0: unsupported events never keep a track alive).
+    pub rest_radius_px: f64,
     pub revisit_gap_us: i64,
     pub revisit_window_us: i64,
     pub track_radius_px: f64,
@@ -170,6 +178,8 @@ pub struct Classifier {
     grid: GateGrid,
     /// `track_radius_px²`, the gate as the track stage compares it.
     gate_px2: f32,
+    /// `rest_radius_px` squared.
+    rest_px2: f32,
     /// When dead tracks were last swept out, µs.
     swept_us: i64,
     /// Tracks started so far.
@@ -253,6 +263,11 @@ impl Classifier {
             tracks: Vec::with_capacity(MAX_TRACKS),
             grid: GateGrid::new(width, height, settings.track_radius_px),
             gate_px2: (settings.track_radius_px * settings.track_radius_px) as f32,
+            // Never beyond the gate (the gate grid proves events outside every gate).
+            rest_px2: (settings
+                .rest_radius_px
+                .min(settings.track_radius_px)
+                .powi(2)) as f32,
             swept_us: i64::MIN / 4,
             tracks_started: 0,
             last_track: None,
@@ -551,12 +566,30 @@ impl Classifier {
     }
 
     /// Whether (x, y) lies in the gate of a confirmed, live track.
-    fn in_confirmed_track(&self, t_us: i64, x: f32, y: f32) -> bool {
-        let s = &self.settings;
-        let gate = self.gate_px2;
-        self.tracks.iter().any(|k| {
-            k.confirmed && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= gate && k.alive(t_us, s)
-        })
+    ///
+    /// While the track is flying the event may lie anywhere in its gate; at rest (no fast
+    /// event for `rest_after_us`) only within `rest_radius_px`, and then it keeps the
+    /// track alive: a landed insect moves only with its slowly swaying flower and fires
+    /// few events, most without neighbours, and the gate around it is mostly flower.
+    fn in_confirmed_track(&mut self, t_us: i64, x: f32, y: f32) -> bool {
+        let s = self.settings;
+        let (gate, rest) = (self.gate_px2, self.rest_px2);
+        let found = self.tracks.iter_mut().find(|k| {
+            let at_rest = t_us - k.last_fast_us > s.rest_after_us;
+            let reach = if at_rest && rest > 0.0 { rest } else { gate };
+            k.confirmed
+                && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= reach
+                && k.alive(t_us, &s)
+        });
+        match found {
+            Some(k) => {
+                if rest > 0.0 && t_us - k.last_fast_us > s.rest_after_us {
+                    k.last_us = t_us;
+                }
+                true
+            }
+            None => false,
+        }
     }
 
     /// The track stage for a supported event: insect when it falls in the gate of a
