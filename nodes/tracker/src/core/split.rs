@@ -468,6 +468,15 @@ fn without_small_islands(
 /// hovers long after a short approach must keep its trajectory (its flight is a few
 /// percent of its samples at least: silent sitting adds none).
 const STILL_SHARE: f64 = 0.95;
+/// A track with `TRAVEL_MIN_SAMPLES` consecutive samples farther than this many
+/// `still_extent_m` from its median travelled there: an insect's arrival or departure
+/// (16 cm with the defaults, twice the sway of a plant part in strong wind).
+const TRAVEL_EXTENT_FACTOR: f64 = 2.0;
+/// ... (10 samples: 30 ms of flight at the 3 ms slices, never one stray point).
+const TRAVEL_MIN_SAMPLES: usize = 10;
+/// A track whose first (or last) this many samples all lie farther than `still_extent_m`
+/// from its median arrived from (or left for) elsewhere.
+const TRAVEL_END_SAMPLES: usize = 3;
 
 /// Whether `STILL_SHARE` of the samples of `track` lie within `still_extent_m` of the
 /// samples' median position and the track gathered fewer than `still_min_points_per_s`
@@ -489,17 +498,38 @@ fn is_still_and_sparse(track: &RawTrack, params: &SegmentParams) -> bool {
             v.get(v.len() / 2).copied().unwrap_or(0.0)
         })
         .collect();
+    let distance2 = |s: &Sample| {
+        let p = s.position_m;
+        (p[0] - median[0]).powi(2) + (p[1] - median[1]).powi(2) + (p[2] - median[2]).powi(2)
+    };
     let extent2 = params.still_extent_m.powi(2);
     let near = track
         .samples
         .iter()
-        .filter(|s| {
-            let p = s.position_m;
-            (p[0] - median[0]).powi(2) + (p[1] - median[1]).powi(2) + (p[2] - median[2]).powi(2)
-                <= extent2
-        })
+        .filter(|s| distance2(s) <= extent2)
         .count();
-    near as f64 >= STILL_SHARE * track.samples.len() as f64
+    if (near as f64) < STILL_SHARE * track.samples.len() as f64 {
+        return false;
+    }
+    // An insect that came from elsewhere (or left) and stayed at a flower for most of the
+    // track is near its median nearly all the time too, but it starts or ends away from
+    // it, or its way there is a run of samples far from it; a swaying plant part never
+    // is, bar a stray sample.
+    let samples = &track.samples;
+    let ends = TRAVEL_END_SAMPLES.min(samples.len());
+    let away = |run: &[Sample]| run.iter().all(|s| distance2(s) > extent2);
+    if away(&samples[..ends]) || away(&samples[samples.len() - ends..]) {
+        return false;
+    }
+    let far2 = (TRAVEL_EXTENT_FACTOR * params.still_extent_m).powi(2);
+    let mut run = 0;
+    for s in &track.samples {
+        run = if distance2(s) > far2 { run + 1 } else { 0 };
+        if run >= TRAVEL_MIN_SAMPLES {
+            return false;
+        }
+    }
+    true
 }
 
 /// The tracks of one closed cluster, the small ones dropped (counted in `drops`).
@@ -705,5 +735,31 @@ mod tests {
         );
         let flight = track(|t| [0.3 * t, 0.0, 1.0]);
         assert!(!is_still_and_sparse(&flight, &params));
+        // An insect that flew 40 cm in 60 ms and then sat on a swaying flower for the
+        // rest of the 2 s (97 % of the samples within 1 cm): it came from elsewhere.
+        let stay = track(|t| {
+            let arrival = 0.4 * (0.06 - t).max(0.0) / 0.06;
+            [arrival + 0.01 * (std::f64::consts::TAU * t).sin(), 0.0, 1.0]
+        });
+        assert!(
+            !is_still_and_sparse(&stay, &params),
+            "it came from 40 cm away"
+        );
+        // The same stay whose cluster began near the end of the approach: only its first
+        // 3 samples are farther than 8 cm (16, 12.8, 9.6 cm).
+        let late = track(|t| {
+            let arrival = 0.16 * (0.015 - t).max(0.0) / 0.015;
+            [arrival + 0.01 * (std::f64::consts::TAU * t).sin(), 0.0, 1.0]
+        });
+        assert!(!is_still_and_sparse(&late, &params), "it began 16 cm away");
+        // A swaying spot with a few stray samples far away (wrong disparities) is still.
+        let mut stray = track(|t| [0.04 * (std::f64::consts::TAU * t).sin(), 0.0, 1.0]);
+        for i in (50..stray.samples.len()).step_by(60) {
+            stray.samples[i].position_m[2] += 0.5;
+        }
+        assert!(
+            is_still_and_sparse(&stray, &params),
+            "stray samples are no journey"
+        );
     }
 }
