@@ -42,6 +42,19 @@ impl Evt3Encoder {
         self.base = None;
     }
 
+    /// Appends the time words (TIME_HIGH, TIME_LOW) that bring a decoder's clock to `t_us`
+    /// without an event, so that a stream with long silences keeps its clock: the 24-bit
+    /// EVT 3.0 time wraps every 16.77 s, and a decoder tells a wrap from a small step back
+    /// only if no two time words are more than 8.39 s (2048 TIME_HIGH units) apart. An
+    /// encoder that writes one packet per input packet marks each packet's time this way,
+    /// as a sensor's own stream does. A time before the last one encoded writes nothing.
+    pub fn mark_time(&mut self, t_us: i64, out: &mut Vec<u8>) {
+        if self.high_abs.is_some() && t_us < self.last_t_us {
+            return;
+        }
+        self.ensure_time(t_us, out);
+    }
+
     /// Appends the EVT 3.0 words for `events` and `triggers` (each sorted by time, and not
     /// before anything encoded earlier) to `out`. Nothing is written when the input is invalid.
     pub fn encode(

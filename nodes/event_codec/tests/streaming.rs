@@ -162,3 +162,52 @@ fn evt3_sample_cut_into_packets_by_size_fed_in_odd_chunks() {
     let file = RawFile::load("evt3_sample.raw");
     check_packets(&file, PacketLimits::new(1_000_000, 1000).unwrap(), 333);
 }
+
+/// Self-contained packets of one event each at `event_times_us`, one empty packet every
+/// `packet_us` between them, each empty one with a time mark when `marked`; decoded by one
+/// decoder across the packets (as stereo_depth decodes the segmentation's output).
+fn decode_sparse_packets(event_times_us: &[i64], packet_us: i64, marked: bool) -> Vec<i64> {
+    use event_codec::Evt3Encoder;
+    let mut encoder = Evt3Encoder::new();
+    let mut decoder = Evt3Decoder::new(None);
+    let (mut out, mut triggers) = (EventColumns::default(), TriggerColumns::default());
+    let mut t = 0;
+    let end = event_times_us.last().copied().unwrap_or(0);
+    while t <= end {
+        let mut bytes = Vec::new();
+        encoder.start_self_contained();
+        let mut events = EventColumns::default();
+        for &e in event_times_us
+            .iter()
+            .filter(|&&e| e >= t && e < t + packet_us)
+        {
+            events.push(e, 5, 7, 1);
+        }
+        encoder
+            .encode(&events, &TriggerColumns::default(), &mut bytes)
+            .unwrap();
+        if marked {
+            encoder.mark_time(t + packet_us - 1, &mut bytes);
+        }
+        decoder.decode(&bytes, &mut out, &mut triggers);
+        t += packet_us;
+    }
+    out.t_us
+}
+
+#[test]
+fn time_marks_keep_the_clock_across_long_silences() {
+    // Insect events 1 ms, 20 s and 40 s into a recording, nothing between (more than one
+    // 16.77 s wrap of the 24-bit clock), in 100 ms packets: with a time mark in every
+    // packet the decoder keeps the true times exactly; without, a silence of more than
+    // 8.4 s makes the later times wrong by a multiple of 2^24 µs.
+    let times = [1_000, 20_000_000, 40_000_000];
+    assert_eq!(decode_sparse_packets(&times, 100_000, true), times);
+    let unmarked = decode_sparse_packets(&times, 100_000, false);
+    assert_eq!(unmarked[0], times[0]);
+    assert_ne!(
+        unmarked[1..],
+        times[1..],
+        "the unmarked stream should lose its wraps"
+    );
+}

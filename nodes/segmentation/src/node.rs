@@ -323,7 +323,9 @@ impl Output {
             ..EventClassCounts::default()
         };
         self.insects.clear();
+        let mut latest_us: Option<i64> = None;
         for (t_us, x, y, p, class) in events {
+            latest_us = Some(latest_us.map_or(t_us, |l| l.max(t_us)));
             match class {
                 EventClass::Noise => counts.noise += 1,
                 EventClass::Plant => counts.plant += 1,
@@ -340,6 +342,14 @@ impl Output {
         self.encoder
             .encode(&self.insects, &TriggerColumns::default(), &mut bytes)
             .map_err(|e| NodeError::new("unencodable insect events", e))?;
+        // Every packet carries the time of the latest event classified in it, insect or
+        // not: without it a stretch of more than 8 s without insects would cost the
+        // downstream decoder a wrap of the 24-bit clock (all later times 16.77 s off).
+        if let Some(latest) = latest_us {
+            let latest = latest.max(self.last_t_us);
+            self.encoder.mark_time(latest, &mut bytes);
+            self.last_t_us = latest;
+        }
         let insect_packet = EventPacket {
             header: template.header.clone(),
             height: template.height,
