@@ -44,8 +44,43 @@ pub struct RunMessages {
     pub visits: Option<VisitSummary>,
     pub left_camera_info: Option<CameraInfo>,
     pub right_camera_info: Option<CameraInfo>,
-    /// Every 3D insect point of stereo_depth: (t_ns, event-frame position in m).
+    /// 3D insect points of stereo_depth for the figures: (t_ns, event-frame position in
+    /// m); every one up to `MAX_FIGURE_POINTS`, beyond that an even thinning of them
+    /// (`insect_point_stride` says which share is kept).
     pub insect_points: Vec<(i64, [f64; 3])>,
+    /// One point in this many is in `insect_points` (1 until the cap is reached).
+    pub insect_point_stride: u64,
+    /// Points seen, kept or not.
+    pub insect_points_seen: u64,
+}
+
+/// Most insect points kept for the figures (32 MB): a long recording has tens of millions,
+/// which would make the memory of `beeline run` grow with its length; a scatter of a
+/// million points draws the same picture. When the cap is reached every other kept point
+/// is dropped and the stride doubles, so the kept ones stay evenly spread over the run
+/// (deterministic: the same bag keeps the same points).
+pub const MAX_FIGURE_POINTS: usize = 1 << 20;
+
+impl RunMessages {
+    fn keep_insect_point(&mut self, point: (i64, [f64; 3])) {
+        let stride = self.insect_point_stride.max(1);
+        if self.insect_points_seen.is_multiple_of(stride) {
+            if self.insect_points.len() >= MAX_FIGURE_POINTS {
+                let mut k = 0;
+                self.insect_points.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.insect_point_stride = stride * 2;
+                if self.insect_points_seen.is_multiple_of(stride * 2) {
+                    self.insect_points.push(point);
+                }
+            } else {
+                self.insect_points.push(point);
+            }
+        }
+        self.insect_points_seen += 1;
+    }
 }
 
 fn decode<M: RosMessage>(topic: &str, data: &[u8]) -> anyhow::Result<M> {
@@ -90,12 +125,12 @@ impl RunMessages {
                 topic::RIGHT_CAMERA_INFO => out.right_camera_info = Some(decode(name, data)?),
                 topic::INSECT_POINTS => {
                     let points: InsectPoints = decode(name, data)?;
-                    out.insect_points.extend(points.points.iter().map(|p| {
-                        (
+                    for p in &points.points {
+                        out.keep_insect_point((
                             p.t_ns,
                             [f64::from(p.x_m), f64::from(p.y_m), f64::from(p.z_m)],
-                        )
-                    }));
+                        ));
+                    }
                 }
                 _ => {}
             }
@@ -531,6 +566,31 @@ mod tests {
 
     /// Sums of a few products of small decimals: rounding error is ~1e-15.
     const ARITHMETIC_TOLERANCE: f64 = 1e-12;
+
+    #[test]
+    fn figure_points_are_thinned_evenly_beyond_the_cap() {
+        let mut messages = RunMessages::default();
+        let total = 3 * MAX_FIGURE_POINTS as i64 + 5;
+        for i in 0..total {
+            messages.keep_insect_point((i, [0.0; 3]));
+        }
+        // 3.0 M points: the stride doubled twice, to 4; every kept point is a multiple of
+        // it, none is missing in between, and the kept ones reach the end of the run.
+        assert_eq!(messages.insect_point_stride, 4);
+        assert_eq!(messages.insect_points_seen, total as u64);
+        assert!(messages.insect_points.len() <= MAX_FIGURE_POINTS);
+        for (k, (t, _)) in messages.insect_points.iter().enumerate() {
+            assert_eq!(*t, 4 * k as i64, "kept point {k}");
+        }
+        let last = messages.insect_points.last().map_or(0, |p| p.0);
+        assert!(total - last <= 4, "last kept {last} of {total}");
+        // Under the cap every point is kept.
+        let mut few = RunMessages::default();
+        for i in 0..1000 {
+            few.keep_insect_point((i, [0.0; 3]));
+        }
+        assert_eq!(few.insect_points.len(), 1000);
+    }
 
     #[test]
     fn speed_of_a_uniform_motion_is_its_speed() {
