@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every fuzz target in turn, one process each (-jobs=1 semantics), at nice 19, until
+# Runs every fuzz target in turn, one process each (-jobs=1 semantics), at nice 19 (FUZZ_NICE
+# overrides it: on a quiet machine 0 gives the target a whole core), until
 # RUNS executions or SECONDS seconds, whichever comes first, and prints one table row per
 # target (BENCHMARKS.md, "Fuzzing the outside-data parsers"). Build first:
 #   cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz build -s none -a
@@ -23,7 +24,7 @@ commit=$(git -C "$here" rev-parse --short HEAD)
 for t in "${targets[@]}"; do
     mkdir -p "$here/corpus/$t" "$here/artifacts/$t"
     start=$(date +%s)
-    nice -n 19 "$bin/$t" "$here/corpus/$t" -runs="$runs" -max_total_time="$seconds" \
+    nice -n "${FUZZ_NICE:-19}" "$bin/$t" "$here/corpus/$t" -runs="$runs" -max_total_time="$seconds" \
         -max_len=16384 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
         -artifact_prefix="$here/artifacts/$t/" > "$here/logs/$t.log" 2>&1
     rc=$?
