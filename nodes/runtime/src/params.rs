@@ -552,28 +552,48 @@ fn collect_sections(
 /// Matches name tokens against a key's tokens: `**` = any number of tokens, a token
 /// with `*` = a glob within one token.
 fn tokens_match(key: &[&str], name: &[&str]) -> bool {
-    match key.split_first() {
-        None => name.is_empty(),
-        Some((&"**", rest)) => (0..=name.len()).any(|skip| tokens_match(rest, &name[skip..])),
-        Some((first, rest)) => match name.split_first() {
-            Some((n, name_rest)) => glob_match(first, n) && tokens_match(rest, name_rest),
-            None => false,
-        },
-    }
+    wildcard_match(key, name, |k| *k == "**", |k, n| glob_match(k, n))
 }
 
+/// A glob within one token: `*` = any run of characters.
 fn glob_match(pattern: &str, text: &str) -> bool {
-    match pattern.split_once('*') {
-        None => pattern == text,
-        Some((head, tail)) => {
-            let Some(after_head) = text.strip_prefix(head) else {
-                return false;
-            };
-            (0..=after_head.len())
-                .filter(|i| after_head.is_char_boundary(*i))
-                .any(|i| glob_match(tail, &after_head[i..]))
+    let pattern: Vec<char> = pattern.chars().collect();
+    let text: Vec<char> = text.chars().collect();
+    wildcard_match(&pattern, &text, |c| *c == '*', |p, t| p == t)
+}
+
+/// Whether `text` matches `pattern`, whose star elements match any run of elements (none
+/// included) and whose other elements match one element each (`matches`). The greedy
+/// scan that backs up to the last star: O(pattern × text) steps at worst, where the
+/// recursive search it replaces took exponential time on patterns with many stars (a
+/// 122-byte parameter file with 90 of them ran for minutes: fuzz target params_yaml).
+fn wildcard_match<P, T>(
+    pattern: &[P],
+    text: &[T],
+    is_star: impl Fn(&P) -> bool,
+    matches: impl Fn(&P, &T) -> bool,
+) -> bool {
+    let (mut p, mut t) = (0, 0);
+    // After the last star seen: the pattern position behind it and the text position its
+    // run currently ends at.
+    let mut backtrack: Option<(usize, usize)> = None;
+    while t < text.len() {
+        if p < pattern.len() && is_star(&pattern[p]) {
+            p += 1;
+            backtrack = Some((p, t));
+        } else if p < pattern.len() && matches(&pattern[p], &text[t]) {
+            p += 1;
+            t += 1;
+        } else if let Some((after_star, run_end)) = backtrack {
+            // Let the last star take one more element and try again behind it.
+            p = after_star;
+            t = run_end + 1;
+            backtrack = Some((after_star, run_end + 1));
+        } else {
+            return false;
         }
     }
+    pattern[p..].iter().all(is_star)
 }
 
 // ---------------------------------------------------------------------------------
@@ -1052,6 +1072,26 @@ fn edit_distance(a: &str, b: &str) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn many_wildcards_match_in_polynomial_time() {
+        // The fuzz input that hung the recursive matcher: a node name key with 90 stars.
+        let key = format!("/*//**r{}g*)#n", "*".repeat(90));
+        let file = format!("{key}:\n  ros__parameters:\n    a: 1\n");
+        let parsed = ParamsFile::parse(&file, Path::new("params.yaml")).unwrap();
+        assert!(parsed.params_for("/left/marker_detector").is_empty());
+        // And globs with many stars still match what they should.
+        let long = "ab".repeat(200);
+        assert!(glob_match(&format!("{}b", "*a*".repeat(40)), &long));
+        assert!(!glob_match(&format!("{}c", "*a*".repeat(40)), &long));
+        let name: Vec<&str> = std::iter::repeat_n("x", 60).collect();
+        let mut key: Vec<&str> = std::iter::repeat_n("**", 30).collect();
+        key.push("y");
+        assert!(!tokens_match(&key, &name));
+        key.pop();
+        key.push("x");
+        assert!(tokens_match(&key, &name));
+    }
 
     #[test]
     fn glob_and_token_matching_follow_ros_wildcards() {

@@ -1014,3 +1014,17 @@ fn dds_names_follow_the_ros2_mapping() {
     );
     assert!(dds_service_names("/x", "beeline_msgs/msg/QueryVisits").is_err());
 }
+
+#[test]
+fn a_node_name_key_with_ninety_stars_is_matched_at_once() {
+    // The fuzz input that made the recursive wildcard matcher run for minutes (libFuzzer
+    // timeout): a key `/*//**r***…***g*)#n` with 90 stars in one token. It matches no
+    // real node name, and asking must not take exponential time.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/fuzz/params_yaml_many_stars.yaml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let file = ParamsFile::parse(&text, &path).unwrap();
+    for node in ["/node", "/left/marker_detector", "/a/b/c"] {
+        assert!(file.params_for(node).is_empty(), "{node}");
+    }
+}
