@@ -189,11 +189,19 @@ fn double_text(d: f64) -> String {
     }
 }
 
+/// Characters that must be escaped inside a YAML double-quoted scalar to read back as
+/// themselves: control characters, and what YAML 1.1 (serde_yaml's libyaml) also takes
+/// for a line break or a byte-order mark, U+2028, U+2029 and U+FEFF (a space before an
+/// unescaped U+2028 was folded away; found by fuzz/params_yaml).
+fn needs_escape(c: char) -> bool {
+    c.is_control() || matches!(c, '\u{2028}' | '\u{2029}' | '\u{feff}')
+}
+
 /// YAML-quotes `s` so that it reads back unchanged: single quotes, or double quotes with
-/// escapes when `s` holds a control character (YAML folds a line break inside single
-/// quotes into a space; found by fuzz/params_yaml).
+/// escapes when `s` holds a character of `needs_escape` (YAML folds a line break inside
+/// single quotes into a space; found by fuzz/params_yaml).
 fn single_quoted(s: &str) -> String {
-    if !s.chars().any(char::is_control) {
+    if !s.chars().any(needs_escape) {
         return format!("'{}'", s.replace('\'', "''"));
     }
     let mut out = String::with_capacity(s.len() + 2);
@@ -205,7 +213,7 @@ fn single_quoted(s: &str) -> String {
             '\n' => out.push_str("\\n"),
             '\r' => out.push_str("\\r"),
             '\t' => out.push_str("\\t"),
-            c if c.is_control() => out.push_str(&format!("\\u{:04x}", u32::from(c))),
+            c if needs_escape(c) => out.push_str(&format!("\\u{:04x}", u32::from(c))),
             c => out.push(c),
         }
     }

@@ -579,6 +579,11 @@ fn values_print_back_to_themselves() {
         s("0.5\nmin_mi"),
         s("tab\there \"quoted\" back\\slash\r\u{1}"),
         ParamValue::StringArray(vec!["a\nb".into(), "it's".into()]),
+        // What YAML 1.1 also reads as a line break (fuzz/params_yaml: the space before an
+        // unescaped U+2028 was folded away), and a byte-order mark.
+        s("rt: |1\n \u{2028}"),
+        s("a \u{2029} b\u{feff}"),
+        ParamValue::StringArray(vec!["x \u{2028}y".into()]),
     ];
     for value in values {
         let text = value.to_arg_string();
