@@ -27,13 +27,18 @@ const LABEL_RECORD_BYTES: usize = 5;
 /// The simulator's class number of an insect.
 const INSECT_CLASS: u8 = 3;
 
-/// Per event: the simulator's class number (0 noise, 1 marker, 2 plant, 3 insect).
-fn classes(path: &Path) -> Vec<u8> {
+/// Per event: the simulator's (class, id) label (classes 0 noise, 1 marker, 2 plant,
+/// 3 insect).
+fn labels(path: &Path) -> Vec<(u8, u32)> {
     let bytes = std::fs::read(path).expect("label file");
+    assert_eq!(&bytes[..8], LABEL_MAGIC, "{}", path.display());
     let width = usize::from(bytes[8]);
     let count = u32::from_le_bytes([bytes[9], bytes[10], bytes[11], bytes[12]]) as usize;
-    let palette: Vec<u8> = (0..count)
-        .map(|k| bytes[13 + k * LABEL_RECORD_BYTES])
+    let palette: Vec<(u8, u32)> = (0..count)
+        .map(|k| {
+            let r = &bytes[13 + k * LABEL_RECORD_BYTES..13 + (k + 1) * LABEL_RECORD_BYTES];
+            (r[0], u32::from_le_bytes([r[1], r[2], r[3], r[4]]))
+        })
         .collect();
     let body = 13 + count * LABEL_RECORD_BYTES;
     bytes[body..]
@@ -49,29 +54,16 @@ fn classes(path: &Path) -> Vec<u8> {
         .collect()
 }
 
+/// Per event: the simulator's class number.
+fn classes(path: &Path) -> Vec<u8> {
+    labels(path).into_iter().map(|(class, _)| class).collect()
+}
+
 /// Per event: the insect's id when it is an insect's.
 fn insect_labels(path: &Path) -> Vec<Option<u32>> {
-    let bytes = std::fs::read(path).expect("label file");
-    assert_eq!(&bytes[..8], LABEL_MAGIC, "{}", path.display());
-    let width = usize::from(bytes[8]);
-    let count = u32::from_le_bytes([bytes[9], bytes[10], bytes[11], bytes[12]]) as usize;
-    let palette: Vec<Option<u32>> = (0..count)
-        .map(|k| {
-            let r = &bytes[13 + k * LABEL_RECORD_BYTES..13 + (k + 1) * LABEL_RECORD_BYTES];
-            (r[0] == INSECT_CLASS).then(|| u32::from_le_bytes([r[1], r[2], r[3], r[4]]))
-        })
-        .collect();
-    let body = 13 + count * LABEL_RECORD_BYTES;
-    bytes[body..]
-        .chunks_exact(width)
-        .map(|c| {
-            let i = if width == 1 {
-                usize::from(c[0])
-            } else {
-                usize::from(u16::from_le_bytes([c[0], c[1]]))
-            };
-            palette[i]
-        })
+    labels(path)
+        .into_iter()
+        .map(|(class, id)| (class == INSECT_CLASS).then_some(id))
         .collect()
 }
 
