@@ -284,3 +284,59 @@ pub fn plan_insects(
     }
     Ok(flights)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Scene, SceneParams};
+
+    #[test]
+    fn stays_at_one_flower_each_have_their_own_spot() {
+        // Two flowers, no wind: a landed insect sits still at its spot, so each stay is
+        // one point; 8 insects × 3 stays, all landing.
+        let mut params = SceneParams::small();
+        params.plants.flower_count = 2;
+        params.plants.sway_amplitude_m = 0.0;
+        params.insects.count = 8;
+        params.insects.visits = [3, 3];
+        params.insects.landing_probability = 1.0;
+        params.insects.start_fraction_max = 0.0;
+        params.measurement_duration_s = 60.0;
+        let scene = Scene::build(&params, 4).unwrap();
+        let mut spots: Vec<(usize, Point3<f64>)> = Vec::new();
+        for flight in &scene.insects {
+            let mut previous = None;
+            for (phase, p) in flight.phases.iter().zip(&flight.positions_m) {
+                if let Phase::Landed(flower) = phase {
+                    if previous != Some(*phase) {
+                        spots.push((*flower, *p));
+                    }
+                }
+                previous = Some(*phase);
+            }
+        }
+        assert!(spots.len() >= 10, "{} stays", spots.len());
+        for (i, (fa, a)) in spots.iter().enumerate() {
+            let head = &scene.world.flowers[*fa];
+            // On the head: within its radius of the centre (plus half a body above it).
+            let off = a - head.centre_m;
+            let across = off - head.normal * off.dot(&head.normal);
+            assert!(
+                across.norm() <= head.radius_m + 1e-9,
+                "stay {i} off the head"
+            );
+            for (fb, b) in &spots[i + 1..] {
+                if fa == fb {
+                    // Where on the disc (the height above it follows the body size): 0.1 mm
+                    // apart at least, far below the spread of the spots (mm to cm).
+                    let d = b - a;
+                    let d_across = d - head.normal * d.dot(&head.normal);
+                    assert!(
+                        d_across.norm() > 1e-4,
+                        "two stays at flower {fa} share a spot"
+                    );
+                }
+            }
+        }
+    }
+}
