@@ -11,7 +11,11 @@
 //! empty set is the defaults). Markers count as not insect, like `beeline score`. With
 //! `--csv-dir D` the events are read from `D/{session name}_{camera}.csv` (`beeline
 //! events dump` output) instead of being decoded, so that a sweep keeps the events of
-//! one decoder version while the workspace's changes.
+//! one decoder version while the workspace's changes. `SWEEP_BY_SPEED=1` prints the
+//! insect events kept by the insect's true speed, per insect (and nearer than 0.5 m),
+//! and the false insects by true class; `SWEEP_TIMELINE=1` each insect's share kept
+//! per 250 ms; `SWEEP_DUMP_CLASSES=PREFIX` writes the classes given (one byte per
+//! event, 0 noise, 1 plant, 2 insect) to `PREFIX_{camera}_{set}.bin`.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a development tool, like a test
 
 use beeline_runtime::node::NodeConfig;
@@ -166,6 +170,55 @@ fn insect_speeds(path: &Path) -> std::collections::BTreeMap<u32, Vec<(f64, f64)>
         .collect()
 }
 
+/// Per insect: (t_s, depth z in m) from `truth/trajectories_event.csv`, sorted by time.
+fn insect_depths(path: &Path) -> std::collections::BTreeMap<u32, Vec<(f64, f64)>> {
+    let text = std::fs::read_to_string(path).expect("truth trajectories");
+    let mut depths: std::collections::BTreeMap<u32, Vec<(f64, f64)>> = Default::default();
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        depths.entry(f[0] as u32).or_default().push((f[1], f[4]));
+    }
+    depths
+}
+
+/// Per insect: its events, the share kept, and the share kept when nearer than 0.5 m.
+fn by_insect(
+    out: &[segmentation::core::HeldEvent],
+    labels: &[Option<u32>],
+    depths: &std::collections::BTreeMap<u32, Vec<(f64, f64)>>,
+) -> String {
+    // id -> (events, kept, near events, near kept)
+    let mut per: std::collections::BTreeMap<u32, [u64; 4]> = Default::default();
+    for (e, l) in out.iter().zip(labels) {
+        let Some(id) = l else { continue };
+        let t = e.t_us as f64 * 1e-6;
+        let z = depths.get(id).map_or(f64::INFINITY, |track| {
+            let i = track.partition_point(|(ts, _)| *ts <= t).saturating_sub(1);
+            track.get(i).map_or(f64::INFINITY, |s| s.1)
+        });
+        let kept = u64::from(e.class == EventClass::Insect);
+        let c = per.entry(*id).or_default();
+        c[0] += 1;
+        c[1] += kept;
+        if z < 0.5 {
+            c[2] += 1;
+            c[3] += kept;
+        }
+    }
+    per.iter()
+        .map(|(id, c)| {
+            format!(
+                "#{id} {}/{:.0}% near {}/{:.0}%",
+                c[0],
+                100.0 * c[1] as f64 / c[0].max(1) as f64,
+                c[2],
+                100.0 * c[3] as f64 / c[2].max(1) as f64
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Speed classes of `by_speed` (upper bounds, m/s).
 const SPEED_BOUNDS: [f64; 5] = [0.02, 0.1, 0.3, 1.0, f64::INFINITY];
 
@@ -265,6 +318,11 @@ fn main() {
                 classifier.flush(&mut out);
                 assert_eq!(out.len(), events.len());
                 let mut score = Score::default();
+                if let Some(dump) = std::env::var_os("SWEEP_DUMP_CLASSES") {
+                    let classes: Vec<u8> = out.iter().map(|e| e.class as u8).collect();
+                    let name = format!("{}_{camera}_{k}.bin", dump.to_string_lossy());
+                    std::fs::write(name, classes).unwrap();
+                }
                 if k == 0 && std::env::var_os("SWEEP_TIMELINE").is_some() {
                     timeline(&out, &labels);
                 }
@@ -272,6 +330,8 @@ fn main() {
                     let speeds = insect_speeds(&dir.join("truth/trajectories_event.csv"));
                     let text = by_speed(&out, &labels, &speeds, &mut speed_totals[k]);
                     println!("  [{k}] insect events by true speed (m/s): kept{text}");
+                    let depths = insect_depths(&dir.join("truth/trajectories_event.csv"));
+                    println!("  [{k}] per insect: {}", by_insect(&out, &labels, &depths));
                     let truth = classes(&dir.join(format!("truth/labels/meas_{camera}.bin")));
                     let mut false_insect = [0u64; 4];
                     for (e, c) in out.iter().zip(&truth) {

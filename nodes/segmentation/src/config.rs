@@ -25,7 +25,7 @@ pub fn from_node_config(
         .u32_in("min_plane_points", 16, 3..=24)?;
     let min_insect_speed_px_s = p
         .doc("Edges at least this fast are insects (insects cross at hundreds to thousands of px/s; swaying plants at tens to a few hundred).")
-        .f64_in("min_insect_speed_px_s", 400.0, 1.0..=1e6)?;
+        .f64_in("min_insect_speed_px_s", 500.0, 1.0..=1e6)?;
     let insect_memory_ms = p
         .doc("An insect track with no event in its gate for this long ends.")
         .f64_in("insect_memory_ms", 100.0, 0.0..=10_000.0)?;
@@ -37,7 +37,10 @@ pub fn from_node_config(
         .f64_in("rest_after_ms", 30.0, 0.0..=10_000.0)?;
     let rest_radius_px = p
         .doc("An event without neighbours this close to the centre of a track at rest is insect and keeps the track alive (a landed insect on a slowly swaying flower fires sparsely); 0 turns it off.")
-        .f64_in("rest_radius_px", 7.0, 0.0..=200.0)?;
+        .f64_in("rest_radius_px", 5.0, 0.0..=200.0)?;
+    let rest_reach_spreads = p
+        .doc("...or, when larger, this many times the RMS distance of the track's fast (flying) events from its centre, at most track_radius_px: a large or near insect is followed at rest over its whole blob; 0 keeps rest_radius_px alone.")
+        .f64_in("rest_reach_spreads", 2.5, 0.0..=100.0)?;
     let revisit_gap_ms = p
         .doc("Supported events at one pixel further apart than this start a new visit (burst) of that pixel.")
         .f64_in("revisit_gap_ms", 30.0, 0.1..=10_000.0)?;
@@ -46,7 +49,7 @@ pub fn from_node_config(
         .f64_in("revisit_window_ms", 2000.0, 0.0..=600_000.0)?;
     let track_radius_px = p
         .doc("Gate of an insect track: events this close to its centre belong to it (an insect is a compact blob).")
-        .f64_in("track_radius_px", 12.0, 1.0..=200.0)?;
+        .f64_in("track_radius_px", 14.0, 1.0..=200.0)?;
     let confirm_events = p
         .doc("Fast events a candidate track needs to become an insect.")
         .u32_in("confirm_events", 20, 1..=100_000)?;
@@ -83,6 +86,7 @@ pub fn from_node_config(
             hover_max_us: ms(hover_max_ms),
             rest_after_us: ms(rest_after_ms),
             rest_radius_px,
+            rest_reach_spreads,
             revisit_gap_us: ms(revisit_gap_ms),
             revisit_window_us: ms(revisit_window_ms),
             track_radius_px,

@@ -118,30 +118,26 @@ fn planes_rebased_after_a_long_gap_classify_as_a_fresh_start() {
     }
 }
 
-/// Shares of insect among the sparse events near and farther from a disc that flew and
-/// then landed: (near, within 3 px of where it sat; far, 10 px from it: inside the
-/// flying gate of 12 px, outside the rest radius of 7).
-fn landed_shares(classifier: &mut Classifier) -> (f64, f64) {
-    // Radius 4 px, 1000 px/s to the right for 100 ms, then still at (120, 60).
+/// Shares of insect among the sparse events near and farther from a disc of `radius_px`
+/// that flew and then landed at (120, 60): (near, the events at `near` offsets from
+/// where it sat; far, those at (0, `far_px`) from it).
+fn landed_shares(
+    classifier: &mut Classifier,
+    radius_px: f64,
+    near: &[(i32, i32)],
+    far_px: i32,
+) -> (f64, f64) {
+    // 1000 px/s to the right for 100 ms, then still at (120, 60).
     let flight = render(|t, x, y| {
         let cx = 20.0 + 1000.0 * t.min(0.1);
-        (x - cx).powi(2) + (y - 60.0).powi(2) <= 16.0
+        (x - cx).powi(2) + (y - 60.0).powi(2) <= radius_px * radius_px
     });
     for &(t_us, x, y) in &flight {
         classifier.classify(t_us, x, y);
     }
     // On the landed insect (a slowly swaying flower moves it) events come one at a time,
-    // none with a neighbour: one every 5 ms for a second, each at another pixel within
-    // 3 px of it; and every 20 ms one 10 px away.
-    let near = [
-        (0i32, 0i32),
-        (2, 1),
-        (-1, 2),
-        (-3, 0),
-        (1, -2),
-        (3, 1),
-        (-2, -2),
-    ];
+    // none with a neighbour: one every 5 ms for a second, each at the next of the
+    // `near` offsets; and every 20 ms one `far_px` away.
     let (mut near_insect, mut near_total, mut far_insect, mut far_total) = (0, 0, 0, 0);
     for k in 0..200i32 {
         let t_us = 150_000 + i64::from(k) * 5_000;
@@ -150,7 +146,7 @@ fn landed_shares(classifier: &mut Classifier) -> (f64, f64) {
         near_total += 1;
         near_insect += u32::from(class == EventClass::Insect);
         if k % 4 == 2 {
-            let class = classifier.classify(t_us + 1000, 120, 70);
+            let class = classifier.classify(t_us + 1000, 120, (60 + far_px) as u16);
             far_total += 1;
             far_insect += u32::from(class == EventClass::Insect);
         }
@@ -161,15 +157,52 @@ fn landed_shares(classifier: &mut Classifier) -> (f64, f64) {
     )
 }
 
+/// Offsets within 3 px of a landed disc's centre.
+const WITHIN_3_PX: [(i32, i32); 7] = [(0, 0), (2, 1), (-1, 2), (-3, 0), (1, -2), (3, 1), (-2, -2)];
+
+/// The track of a disc that flew follows its trailing half: a leading-edge pixel has
+/// recent neighbours only behind it, too few for the plane fit (`min_plane_points` 16 of
+/// 24), so only the trailing edge's events are fast and move the centre, which ends up
+/// about the disc's radius behind where it sat. The tolerances below allow for that.
 #[test]
 fn a_landed_insect_firing_sparsely_stays_insect_near_where_it_sat() {
     // The disc came to rest 50 ms before the sparse events start; without them the
-    // track would end after insect_memory_ms (100). Tolerance: all near events are
-    // expected insect, all far ones noise; 0.9 / 0.1 leave room for the first ones.
-    let (near, far) = landed_shares(&mut classifier());
-    assert!(near >= 0.9, "near share {near:.3}");
+    // track would end after insect_memory_ms (100). The far events are 10 px away:
+    // inside the flying gate (14 px), outside what a disc of radius 4 px keeps at rest.
+    // Measured: 0.86 near and 0 far; 0.8 / 0.1 leave room for the lagging centre.
+    let (near, far) = landed_shares(&mut classifier(), 4.0, &WITHIN_3_PX, 10);
+    assert!(near >= 0.8, "near share {near:.3}");
     assert!(far <= 0.1, "far share {far:.3}");
     // With rest_radius_px 0 nothing keeps the resting track alive: the events are noise.
-    let (near, _) = landed_shares(&mut classifier_with(&[("rest_radius_px", "0")]));
+    let (near, _) = landed_shares(
+        &mut classifier_with(&[("rest_radius_px", "0")]),
+        4.0,
+        &WITHIN_3_PX,
+        10,
+    );
     assert!(near <= 0.1, "near share without rest radius {near:.3}");
+}
+
+#[test]
+fn a_large_landed_insect_is_followed_over_its_whole_blob() {
+    // A disc of radius 9 px (a 15 mm insect at 0.85 m): the sparse events on its rim,
+    // 7–8 px from where it sat, lie beyond rest_radius_px (5) from the track's centre
+    // (which lags, see above) but mostly within its flying spread times
+    // rest_reach_spreads (capped at the 14 px gate); events 17 px below, outside the
+    // gate, stay noise. Measured 0.575 of the rim with the spread, 0.145 with the fixed
+    // radius alone; the bounds 0.5 and 0.2 keep the two apart with room on each side.
+    let rim = [(7, 0), (0, 7), (-7, 2), (-2, -7), (5, 5), (-5, -5), (6, -4)];
+    let (near, far) = landed_shares(&mut classifier(), 9.0, &rim, 17);
+    assert!(near >= 0.5, "rim share {near:.3}");
+    assert!(far <= 0.1, "far share {far:.3}");
+    let (near, _) = landed_shares(
+        &mut classifier_with(&[("rest_reach_spreads", "0")]),
+        9.0,
+        &rim,
+        17,
+    );
+    assert!(
+        near <= 0.2,
+        "rim share with the fixed rest radius {near:.3}"
+    );
 }

@@ -76,6 +76,9 @@ pub struct ClassifierSettings {
     /// Unsupported events this close to the centre of a track at rest are insect and
     /// keep it alive (0: unsupported events never keep a track alive).
     pub rest_radius_px: f64,
+    /// ...or, when larger (and within the gate), this many times the RMS distance of the
+    /// track's fast events from its centre (0: `rest_radius_px` alone).
+    pub rest_reach_spreads: f64,
     pub revisit_gap_us: i64,
     pub revisit_window_us: i64,
     pub track_radius_px: f64,
@@ -103,6 +106,10 @@ const FAST_WEIGHT: f32 = 0.1;
 /// and a plant edge inside the gate should pull it little.
 const SLOW_WEIGHT: f32 = 0.02;
 
+/// Weight of a fast event in a track's spread (exponential moving average over ≈ the
+/// last 50 fast events: an insect's outline, not one edge).
+const SPREAD_WEIGHT: f32 = 0.02;
+
 /// How often dead tracks are swept out of the list, µs.
 const SWEEP_US: i64 = 1000;
 
@@ -118,6 +125,9 @@ struct Track {
     last_us: i64,
     last_fast_us: i64,
     fast_events: u32,
+    /// Mean squared distance of its fast events from its centre (exponential moving
+    /// average), px²: the size of its blob while flying.
+    spread_px2: f32,
     confirmed: bool,
     /// Blob tests passed.
     passed: u32,
@@ -574,9 +584,14 @@ impl Classifier {
     fn in_confirmed_track(&mut self, t_us: i64, x: f32, y: f32) -> bool {
         let s = self.settings;
         let (gate, rest) = (self.gate_px2, self.rest_px2);
+        let spreads2 = (s.rest_reach_spreads * s.rest_reach_spreads) as f32;
         let found = self.tracks.iter_mut().find(|k| {
             let at_rest = t_us - k.last_fast_us > s.rest_after_us;
-            let reach = if at_rest && rest > 0.0 { rest } else { gate };
+            let reach = if at_rest && rest > 0.0 {
+                (spreads2 * k.spread_px2).clamp(rest, gate)
+            } else {
+                gate
+            };
             k.confirmed
                 && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= reach
                 && k.alive(t_us, &s)
@@ -629,6 +644,8 @@ impl Classifier {
                 let mut k = self.tracks[i];
                 let was_confirmed = k.confirmed;
                 if fast {
+                    let d2 = (x - k.x) * (x - k.x) + (y - k.y) * (y - k.y);
+                    k.spread_px2 += SPREAD_WEIGHT * (d2 - k.spread_px2);
                     k.x += FAST_WEIGHT * (x - k.x);
                     k.y += FAST_WEIGHT * (y - k.y);
                     k.last_fast_us = t_us;
@@ -692,6 +709,7 @@ impl Classifier {
                         last_us: t_us,
                         last_fast_us: t_us,
                         fast_events: 1,
+                        spread_px2: 0.0,
                         confirmed: false,
                         passed: 0,
                         rejected: false,
