@@ -93,6 +93,51 @@ struct State {
     stats: DecodeStats,
 }
 
+/// Columns covered by a VECT_BASE_X, VECT_12, VECT_12, VECT_8 group.
+const GROUP_COLUMNS: u32 = 12 + 12 + 8;
+/// Events of a vector mask staged before looking at how many there are (the vector groups of
+/// the real sample hold 2 events in 93 % of cases, 3 in 6 %).
+const VECTOR_CANDIDATES: usize = 3;
+
+/// Writes one candidate event into slot `n` of the batch (kept only if the caller then
+/// advances `n`).
+#[inline(always)]
+fn stage(b: &mut EventBatch, n: usize, t: i64, x: u16, y: u16, p: u8) {
+    let i = slot(n);
+    b.t_us[i] = t;
+    b.x[i] = x;
+    b.y[i] = y;
+    b.p[i] = p;
+}
+
+/// Stages the events of the 32-column `mask` (bit i: column `base + i`) at time `t`, row `y`,
+/// polarity `p`, all known valid. The first [`VECTOR_CANDIDATES`] are written unconditionally
+/// (a fixed count, no branch on the mask), then any left one by one.
+#[inline(always)]
+fn vector_run(
+    t: i64,
+    y: u16,
+    base: u16,
+    p: u8,
+    mask: u32,
+    b: &mut EventBatch,
+    mut n: usize,
+) -> usize {
+    let mut m = mask;
+    for _ in 0..VECTOR_CANDIDATES {
+        // trailing_zeros of an empty mask is 32: a column past the group, never kept.
+        stage(b, n, t, base + m.trailing_zeros() as u16, y, p);
+        n += usize::from(m != 0);
+        m &= m.wrapping_sub(1);
+    }
+    while m != 0 {
+        stage(b, n, t, base + m.trailing_zeros() as u16, y, p);
+        n += 1;
+        m &= m - 1;
+    }
+    n
+}
+
 /// Index into the batch arrays; the mask is a no-op (the batch is flushed before it fills) that
 /// lets the compiler drop the bounds checks.
 #[inline(always)]
@@ -265,12 +310,12 @@ impl State {
         while let Some(pair) = pairs.get(k) {
             let w = u16::from_le_bytes(*pair);
             k += 1;
-            let kind = w >> 12;
             let value = w & 0x7FF;
-            if kind & !word::ADDR_X == 0 {
-                // ADDR_Y or ADDR_X, 80 % of a real stream's words, without branching on which:
-                // the candidate event is always written and kept only for a valid ADDR_X.
-                let is_x = kind == word::ADDR_X;
+            if w & 0xD000 == 0 {
+                // ADDR_Y or ADDR_X (type 0 or 2: only bit 13 may be set), 80 % of a real
+                // stream's words, without branching on which: the candidate event is always
+                // written and kept only for a valid ADDR_X.
+                let is_x = w & 0x2000 != 0;
                 y = if is_x { y } else { value };
                 let i = slot(n);
                 b.t_us[i] = t;
@@ -285,7 +330,7 @@ impl State {
                 }
                 continue;
             }
-            match kind {
+            match w >> 12 {
                 word::TIME_LOW => {
                     // Before the first TIME_HIGH this changes nothing that matters: that
                     // TIME_HIGH starts its period at low 0 (and no backward step is counted).
@@ -334,6 +379,27 @@ impl State {
                     self.base_x = value;
                     self.base_p = ((w >> 11) & 1) as u8;
                     self.base_known = true;
+                    // The sensors write a row's vector as VECT_BASE_X, VECT_12, VECT_12, VECT_8
+                    // (32 columns): when all of it is valid, the three masks are applied as
+                    // one.
+                    if let Some(Ok(next3)) = pairs
+                        .get(k..k + 3)
+                        .map(|p| <[u8; 6]>::try_from(p.as_flattened()))
+                    {
+                        let [a, b0, c, d, e, f] = next3;
+                        let three = u64::from_le_bytes([a, b0, c, d, e, f, 0, 0]);
+                        let fast = (three & 0xF000_F000_F000 == 0x5000_4000_4000)
+                            & (y < row_limit)
+                            & (u32::from(value) + GROUP_COLUMNS <= u32::from(self.width));
+                        if fast {
+                            let mask = (three & 0xFFF)
+                                | (((three >> 16) & 0xFFF) << 12)
+                                | (((three >> 32) & 0xFF) << 24);
+                            n = vector_run(t, y, value, self.base_p, mask as u32, b, n);
+                            self.base_x = value + GROUP_COLUMNS as u16;
+                            k += 3;
+                        }
+                    }
                 }
                 word::VECT_12 => n = self.vector(t, y, row_limit, w & 0xFFF, 12, b, n),
                 word::VECT_8 => n = self.vector(t, y, row_limit, w & 0xFF, 8, b, n),

@@ -254,6 +254,77 @@ fn evt3_events_outside_geometry_and_before_state_are_counted() {
     );
 }
 
+/// VECT_BASE_X, VECT_12, VECT_12, VECT_8 groups (the decoder applies the three masks together
+/// when the whole group is valid) give the same events and counters as the same words decoded
+/// one call per word, in every case: before time, before a row, row or columns outside, full,
+/// empty and sparse masks, other vector orders, a base carried on after a group, and groups cut
+/// by the decoder's internal 32-word blocks.
+#[test]
+fn evt3_vector_groups_decode_as_single_words() {
+    let g = Geometry {
+        width: 1280,
+        height: 720,
+    };
+    let group = |base: u16, p: u16, m: [u16; 3]| {
+        [
+            0x3000 | (p << 11) | base,
+            0x4000 | m[0],
+            0x4000 | m[1],
+            0x5000 | m[2],
+        ]
+    };
+    let mut ws = Vec::new();
+    ws.extend(group(10, 1, [0x001, 0x000, 0x00])); // before any TIME_HIGH: dropped
+    ws.extend([0x8123, 0x6456]);
+    ws.extend(group(20, 0, [0x003, 0x000, 0x80])); // before any ADDR_Y: dropped
+    ws.push(700);
+    ws.extend(group(0, 1, [0xFFF, 0xFFF, 0xFF])); // all 32 columns
+    ws.extend(group(40, 0, [0x000, 0x000, 0x00])); // none
+    ws.extend(group(80, 1, [0x801, 0x010, 0x01])); // four, one in each part
+    ws.extend(group(1260, 0, [0xFFF, 0xFFF, 0xFF])); // 20 inside the width, 12 outside
+    ws.extend(group(1248, 1, [0x000, 0x000, 0x80])); // ends exactly at the width
+    ws.push(0x4000 | 0x001); // carries on at 1248 + 32 = 1280: outside
+    ws.extend([0x3000 | 100, 0x4001, 0x5001, 0x4001]); // VECT_12, VECT_8, VECT_12: not a group
+    ws.extend(group(200, 0, [0x005, 0x000, 0x00]));
+    ws.push(0x5000 | 0x03); // carries on at 232
+    ws.push(720); // row outside
+    ws.extend(group(0, 0, [0x001, 0x001, 0x01]));
+    ws.push(3);
+    // Groups starting at every offset across the 32-word block boundaries that follow.
+    for k in 0..40u16 {
+        ws.extend(group(
+            10 * k,
+            k & 1,
+            [1 << (k % 12), 0x800 >> (k % 12), 1 << (k % 8)],
+        ));
+        if k % 3 == 0 {
+            ws.push(0x2000 | (900 + k));
+        }
+    }
+    let bytes = words(&ws);
+    let (whole, _, d) = decode3(&bytes, Some(g));
+    let mut one_by_one = EventColumns::default();
+    let mut single = Evt3Decoder::new(Some(g));
+    for word in bytes.chunks(2) {
+        single.decode(word, &mut one_by_one, &mut TriggerColumns::default());
+    }
+    assert_eq!(whole, one_by_one);
+    assert_eq!(d.stats(), single.stats());
+    let s = *d.stats();
+    assert_eq!(s.dropped_before_time, 1);
+    assert_eq!(s.dropped_without_address, 3);
+    // 12 past the width in the group at 1260, 1 carried on past it, 3 on row 720.
+    assert_eq!(s.dropped_outside_geometry, 12 + 1 + 3);
+    assert_eq!(whole.x[..32], (0..32).collect::<Vec<u16>>()[..]);
+    assert!(whole.y[..32].iter().all(|&y| y == 700) && whole.p[..32].iter().all(|&p| p == 1));
+    assert_eq!(whole.x[32..36], [80, 91, 96, 104]);
+    assert_eq!(whole.x[36..56], (1260..1280).collect::<Vec<u16>>()[..]);
+    assert_eq!(whole.x[56], 1279);
+    assert_eq!(whole.x[57..62], [100, 112, 120, 200, 202]);
+    assert_eq!(whole.x[62..64], [232, 233]);
+    assert_eq!(s.events as usize, 64 + 40 * 3 + 14);
+}
+
 /// TIME_LOW, ADDR_Y, ADDR_X triples (the decoder applies the last two words together) give the
 /// same events and counters as the same words decoded one call per word, in every case: before
 /// time, row or column outside, a backward TIME_LOW, extra row/column pairs, a broken triple,
