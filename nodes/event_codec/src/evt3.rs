@@ -381,20 +381,21 @@ impl State {
                     self.base_known = true;
                     // The sensors write a row's vector as VECT_BASE_X, VECT_12, VECT_12, VECT_8
                     // (32 columns): when all of it is valid, the three masks are applied as
-                    // one.
-                    if let Some(Ok(next3)) = pairs
-                        .get(k..k + 3)
-                        .map(|p| <[u8; 6]>::try_from(p.as_flattened()))
+                    // one. The four words are read as one u64, this one (`k` is past it) in
+                    // the low 16 bits.
+                    if let Some(Ok(four)) = pairs
+                        .get(k - 1..k + 3)
+                        .map(|p| <[u8; 8]>::try_from(p.as_flattened()))
                     {
-                        let [a, b0, c, d, e, f] = next3;
-                        let three = u64::from_le_bytes([a, b0, c, d, e, f, 0, 0]);
-                        let fast = (three & 0xF000_F000_F000 == 0x5000_4000_4000)
-                            & (y < row_limit)
-                            & (u32::from(value) + GROUP_COLUMNS <= u32::from(self.width));
-                        if fast {
-                            let mask = (three & 0xFFF)
-                                | (((three >> 16) & 0xFFF) << 12)
-                                | (((three >> 32) & 0xFF) << 24);
+                        let four = u64::from_le_bytes(four);
+                        // The kinds first: an encoder's vectors rarely take this form.
+                        if four & 0xF000_F000_F000_0000 == 0x5000_4000_4000_0000
+                            && (y < row_limit)
+                                & (u32::from(value) + GROUP_COLUMNS <= u32::from(self.width))
+                        {
+                            let mask = ((four >> 16) & 0xFFF)
+                                | (((four >> 32) & 0xFFF) << 12)
+                                | (((four >> 48) & 0xFF) << 24);
                             n = vector_run(t, y, value, self.base_p, mask as u32, b, n);
                             self.base_x = value + GROUP_COLUMNS as u16;
                             k += 3;
