@@ -64,6 +64,26 @@ fn velocity<'a>(mut blobs: impl Iterator<Item = &'a Blob> + Clone) -> [f64; 3] {
     }
 }
 
+/// Where `chain` (blobs in time order) is at `t_ns` when it runs then (its first blob
+/// starts before and its last ends after): the mod position of its blob nearest in time.
+fn running_at(chain: &[Blob], t_ns: f64) -> Option<[f64; 3]> {
+    let (first, last) = (chain.first()?, chain.last()?);
+    if (first.min_t_ns as f64) > t_ns || (last.max_t_ns as f64) < t_ns {
+        return None;
+    }
+    let after = chain.partition_point(|b| b.mean_t_ns() < t_ns);
+    let nearest = [after.checked_sub(1), Some(after)]
+        .into_iter()
+        .flatten()
+        .filter_map(|i| chain.get(i))
+        .min_by(|a, b| {
+            (a.mean_t_ns() - t_ns)
+                .abs()
+                .total_cmp(&(b.mean_t_ns() - t_ns).abs())
+        })?;
+    Some(nearest.mean_mod())
+}
+
 /// The points of one slice's connected cubes.
 #[derive(Debug, Clone, Default)]
 struct Blob {
@@ -392,6 +412,15 @@ fn stitch(mut tracks: Vec<Vec<Blob>>, params: &SegmentParams) -> Vec<Vec<Blob>> 
                 (gap_ns > 0.0 && gap_ns <= max_gap_ns && d2 <= radius2).then_some((d2, c))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // A piece that a chain still running at its start is nearer to belongs beside
+        // that chain (a stray blob of an insect in view that its follower missed), not
+        // to a quiet one: stitched there, it would move the quiet chain's end onto the
+        // other insect, and the quiet insect's next piece would go to the wrong chain.
+        let best = best.filter(|&(d2, _)| {
+            !chains.iter().any(|chain| {
+                running_at(chain, start_ns).is_some_and(|m| distance2(&m, &start_mod) < d2)
+            })
+        });
         match best {
             Some((_, c)) => chains[c].extend(track),
             None => chains.push(track),
@@ -719,6 +748,37 @@ mod tests {
         assert!(coverage < MIN_UNION_COVERAGE, "{coverage}");
         let mut drops = Drops::default();
         assert_eq!(merge_alternating(vec![a, b], &params, &mut drops).len(), 2);
+    }
+
+    #[test]
+    fn a_stray_blob_of_an_insect_in_view_does_not_move_a_quiet_chain() {
+        let params = TrackerConfig::default().segment;
+        // Two insects at one flower, 25 mod units apart (within rejoin_radius_mod 30):
+        // `seated` is seen in slices 0-49, then sits silent; `active` is seen throughout
+        // (0-299) and takes off at slice 250. One stray blob of `active` at slice 100
+        // was missed by its follower (a follower of its own), and `seated` is seen again
+        // from slice 280 (a new follower).
+        let (seat, spot) = ([0.0, 0.0, 600.0], [25.0, 0.0, 600.0]);
+        let seated: Vec<Blob> = (0..50).map(|s| blob(s, hover(s, seat), 5)).collect();
+        let active: Vec<Blob> = (0..300)
+            .filter(|&s| s != 100)
+            .map(|s| {
+                let away = (s - 250).max(0) as f64 * 3.0;
+                blob(s, [spot[0] + away, spot[1], spot[2]], 20)
+            })
+            .collect();
+        let stray = vec![blob(100, spot, 3)];
+        let again: Vec<Blob> = (280..300).map(|s| blob(s, hover(s, seat), 5)).collect();
+        let chains = stitch(vec![seated, active, stray, again], &params);
+        // The seated insect's chain holds its own pieces, before and after its silence;
+        // the stray blob stays a chain of its own (dropped later as too small).
+        let seated_chain = chains
+            .iter()
+            .find(|c| c.first().is_some_and(|b| b.slice == 0 && b.count == 5))
+            .unwrap();
+        assert_eq!(seated_chain.len(), 70, "50 + 20 blobs of the seated insect");
+        assert!(seated_chain.iter().all(|b| b.count == 5 && b.slice != 100));
+        assert_eq!(chains.len(), 3);
     }
 
     #[test]
