@@ -3,7 +3,7 @@ flower_visits:
   ros__parameters:
     world_frame: world
     radius_m: 0.10            # the paper's visit radius (wind sway and depth error)
-    hysteresis_s: 0.25        # a visit ends after this long out of the radius
+    hysteresis_s: 0.1         # a visit ends after this long out of the radius
     sfm_units_per_m: 0.0      # 0: the SimilarityTransform's scale
     ground:
       ransac_iterations: 500

@@ -10,10 +10,13 @@
     max_depth_m: 10.0
     candidate_bins: 1          # beyond the paper: right events one bin away are candidates too
     # Beyond the paper: left events without a candidate may look this many bins away (slow,
-    # landed insects; the node's default is 5). Off in the pipeline: on small seeds 1-5 it
-    # added 1-2 points of coverage but cost the tracker 2 of 10 matches (identity switches
-    # at flowers) and seed 1 a spurious visit (lead, commit f444317; tracker README).
-    fallback_candidate_bins: 0
+    # landed insects). On since the segmentation keeps landed insects: on the five
+    # default-preset sessions of the README's accuracy section it raised the flight time
+    # with depth from 68-90 % to 74-93 % and visits precision/recall from 0.863/0.732 to
+    # 0.906/0.768, tracker matches unchanged (8/25); strong wind (small seeds) 2 more
+    # spurious visits of 26 (it was off before: on the older stages it cost the tracker 2
+    # of 10 matches, commit f444317).
+    fallback_candidate_bins: 5
     match_polarity: true       # beyond the paper: ON pairs with ON, OFF with OFF
     accept_unique_pairs: true
     left_right_check: true

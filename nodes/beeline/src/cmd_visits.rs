@@ -27,7 +27,7 @@ pub struct VisitsArgs {
     #[arg(long, default_value_t = 0.10, allow_hyphen_values = true)]
     pub radius_m: f64,
     /// A visit ends after this long out of the radius (s).
-    #[arg(long, default_value_t = 0.25)]
+    #[arg(long, default_value_t = 0.1)]
     pub hysteresis_s: f64,
     /// Only visits overlapping [FROM, TO] (seconds from the recording start).
     #[arg(long, allow_hyphen_values = true)]

@@ -65,7 +65,7 @@ impl VisitsConfig {
             .f64_in("radius_m", 0.10, 0.001..=10.0)?;
         let hysteresis_s = p
             .doc("A visit ends when the trajectory stays out of the radius for longer than this.")
-            .f64_in("hysteresis_s", 0.25, 0.0..=60.0)?;
+            .f64_in("hysteresis_s", 0.1, 0.0..=60.0)?;
         let rejoin_gap_s = p
             .doc("A trajectory that ends inside a flower's radius and another that starts inside it at most this long after are one visit (an insect sitting still makes no events); 0 never joins.")
             .f64_in("rejoin_gap_s", DEFAULT_REJOIN_GAP_S, 0.0..=600.0)?;

@@ -304,7 +304,7 @@ fn the_summary_counts_visits_per_flower_and_trajectory() {
         feed(&mut node, 0, pass.header.stamp.to_nanos(), &pass, &mut out);
     }
     // A hover near flower 5 that wobbles across the boundary: x = 1.08, 1.12, 1.08 …
-    // every 10 ms, so it is out for 10 ms at a time, well under the 0.25 s hysteresis.
+    // every 10 ms, so it is out for 10 ms at a time, well under the 0.1 s hysteresis.
     let mut hover = flight(3, 20.0, 0.0, 0.0, 50);
     for (i, p) in hover.points.iter_mut().enumerate() {
         p.x = if i % 2 == 0 { 1.08 } else { 1.12 } - 10.0;
