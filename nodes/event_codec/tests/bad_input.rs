@@ -21,6 +21,21 @@ fn decode3(
     (e, t, d)
 }
 
+/// Decodes `bytes` whole and one word per call; asserts both give the same events and
+/// counters (the one-word path is the reference of the block loops), returns the whole
+/// decode's events and decoder.
+fn decodes_like_word_by_word(bytes: &[u8], g: Geometry) -> (EventColumns, Evt3Decoder) {
+    let (whole, _, d) = decode3(bytes, Some(g));
+    let mut one_by_one = EventColumns::default();
+    let mut single = Evt3Decoder::new(Some(g));
+    for word in bytes.chunks(2) {
+        single.decode(word, &mut one_by_one, &mut TriggerColumns::default());
+    }
+    assert_eq!(whole, one_by_one);
+    assert_eq!(d.stats(), single.stats());
+    (whole, d)
+}
+
 /// Deterministic pseudo-random bytes (xorshift64), so failures reproduce.
 fn garbage(len: usize, seed: u64) -> Vec<u8> {
     let mut s = seed;
@@ -301,15 +316,7 @@ fn evt3_vector_groups_decode_as_single_words() {
             ws.push(0x2000 | (900 + k));
         }
     }
-    let bytes = words(&ws);
-    let (whole, _, d) = decode3(&bytes, Some(g));
-    let mut one_by_one = EventColumns::default();
-    let mut single = Evt3Decoder::new(Some(g));
-    for word in bytes.chunks(2) {
-        single.decode(word, &mut one_by_one, &mut TriggerColumns::default());
-    }
-    assert_eq!(whole, one_by_one);
-    assert_eq!(d.stats(), single.stats());
+    let (whole, d) = decodes_like_word_by_word(&words(&ws), g);
     let s = *d.stats();
     assert_eq!(s.dropped_before_time, 1);
     assert_eq!(s.dropped_without_address, 3);
@@ -379,15 +386,7 @@ fn evt3_time_row_column_triples_decode_as_single_words() {
             ws.push(0x2000 | (300 + k));
         }
     }
-    let bytes = words(&ws);
-    let (whole, _, d) = decode3(&bytes, Some(g));
-    let mut one_by_one = EventColumns::default();
-    let mut single = Evt3Decoder::new(Some(g));
-    for word in bytes.chunks(2) {
-        single.decode(word, &mut one_by_one, &mut TriggerColumns::default());
-    }
-    assert_eq!(whole, one_by_one);
-    assert_eq!(d.stats(), single.stats());
+    let (whole, d) = decodes_like_word_by_word(&words(&ws), g);
     let s = *d.stats();
     assert_eq!(s.dropped_before_time, 1);
     assert_eq!(s.dropped_outside_geometry, 2);
