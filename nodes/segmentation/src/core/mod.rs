@@ -31,8 +31,9 @@
 //!    slowly; unsupported ones too: an insect's edge pixel may lack neighbours) and
 //!    moves the centre (unsupported ones do not). A track without a fast event for
 //!    `rest_after_us` is at rest (landed, hovering): unsupported events count only
-//!    within `rest_radius_px` of its centre, and they keep it alive (a landed insect on
-//!    a slowly swaying flower fires sparsely). A track ends `insect_memory_us` after
+//!    within its rest reach — `rest_reach_spreads` times the RMS distance of its fast
+//!    events from its centre, at least `rest_radius_px`, at most the gate — and they
+//!    keep it alive (a landed insect on a slowly swaying flower fires sparsely). A track ends `insect_memory_us` after
 //!    its last event or `hover_max_us` after its last fast one. The gate bounds what a
 //!    hovering insect can take with it: a plant swaying next to it is insect only
 //!    inside one gate, never chained from cell to cell. Otherwise supported events are
@@ -578,7 +579,8 @@ impl Classifier {
     /// Whether (x, y) lies in the gate of a confirmed, live track.
     ///
     /// While the track is flying the event may lie anywhere in its gate; at rest (no fast
-    /// event for `rest_after_us`) only within `rest_radius_px`, and then it keeps the
+    /// event for `rest_after_us`) only within its rest reach (`rest_reach_spreads` times
+    /// its spread, at least `rest_radius_px`, at most the gate), and then it keeps the
     /// track alive: a landed insect moves only with its slowly swaying flower and fires
     /// few events, most without neighbours, and the gate around it is mostly flower.
     fn in_confirmed_track(&mut self, t_us: i64, x: f32, y: f32) -> bool {
