@@ -294,6 +294,49 @@ fn insect_events_are_found_with_stated_precision_and_recall() {
     );
 }
 
+/// Strong wind, small preset, seed 5, left camera: an insect takes off from a swaying
+/// flower, its first moves revisit the pixels it sat on (not fast), and the flight
+/// starts a new track while the old one (and a second track its blob split into on the
+/// way in) stays on the flower, taking the flower's events for insect until
+/// `hover_max_ms`. Ending those tracks when the flight's track is confirmed
+/// (`takeoff_radius_px`) measured precision 0.857 → 0.956 at the same recall (0.837);
+/// the bounds leave room on each side.
+#[test]
+fn the_tracks_a_take_off_leaves_on_a_swaying_flower_end() {
+    let mut params = SceneParams::small();
+    let (amplitude_m, frequency_hz) = WindLevel::Strong.sway();
+    params.plants.sway_amplitude_m = amplitude_m;
+    params.plants.sway_frequency_hz = frequency_hz;
+    let mut off = ParamSet::new();
+    off.insert("takeoff_radius_px", ParamValue::Double(0.0));
+    let scores = score_recording(
+        &params,
+        5,
+        Camera::Left,
+        &[settings(ParamSet::new()), settings(off)],
+    );
+    let (with_rule, without) = (scores[0], scores[1]);
+    eprintln!(
+        "precision / recall with the take-off rule {:.3} / {:.3}, without {:.3} / {:.3}",
+        with_rule.precision(),
+        with_rule.recall(),
+        without.precision(),
+        without.recall()
+    );
+    assert!(
+        with_rule.precision() >= without.precision() + 0.05,
+        "precision {:.3} with the rule, {:.3} without",
+        with_rule.precision(),
+        without.precision()
+    );
+    assert!(
+        with_rule.recall() >= without.recall() - 0.01,
+        "recall {:.3} with the rule, {:.3} without",
+        with_rule.recall(),
+        without.recall()
+    );
+}
+
 fn env_list(name: &str, default: &str) -> Vec<String> {
     std::env::var(name)
         .unwrap_or_else(|_| default.to_string())
@@ -409,9 +452,11 @@ fn optimised_classifier_matches_the_reference_on_simulated_recordings() {
     // unsupported path inside confirmed gates), one camera each: every event gets the
     // class and the track the classifier gave before the speed-ups.
     let variants = scene_variants("small");
-    // The rest radius came after the reference was frozen: off for the comparison.
+    // The rest radius and the take-off rule came after the reference was frozen: off
+    // for the comparison.
     let mut params = ParamSet::new();
     params.insert("rest_radius_px", ParamValue::Double(0.0));
+    params.insert("takeoff_radius_px", ParamValue::Double(0.0));
     let settings = settings(params);
     for (label, camera, seed) in [
         ("small, --wind strong", Camera::Left, 2),

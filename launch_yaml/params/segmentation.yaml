@@ -11,6 +11,7 @@
     rest_after_ms: 30.0
     rest_radius_px: 5.0
     rest_reach_spreads: 2.5
+    takeoff_radius_px: 60.0
     revisit_gap_ms: 30.0
     revisit_window_ms: 2000.0
     track_radius_px: 14.0

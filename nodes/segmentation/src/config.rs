@@ -41,6 +41,9 @@ pub fn from_node_config(
     let rest_reach_spreads = p
         .doc("...or, when larger, this many times the RMS distance of the track's fast (flying) events from its centre, at most track_radius_px: a large or near insect is followed at rest over its whole blob; 0 keeps rest_radius_px alone.")
         .f64_in("rest_reach_spreads", 2.5, 0.0..=100.0)?;
+    let takeoff_radius_px = p
+        .doc("A new insect track, once confirmed, ends every insect track within this distance of its first fast event that it moves away from and that has had no fast event for 3 ms: what an insect that took off left behind (its first moves revisit the pixels it sat on, are not fast and leave its track on the flower, which would take the flower's events for insect); 0 turns it off.")
+        .f64_in("takeoff_radius_px", 60.0, 0.0..=1000.0)?;
     let revisit_gap_ms = p
         .doc("Supported events at one pixel further apart than this start a new visit (burst) of that pixel.")
         .f64_in("revisit_gap_ms", 30.0, 0.1..=10_000.0)?;
@@ -87,6 +90,7 @@ pub fn from_node_config(
             rest_after_us: ms(rest_after_ms),
             rest_radius_px,
             rest_reach_spreads,
+            takeoff_radius_px,
             revisit_gap_us: ms(revisit_gap_ms),
             revisit_window_us: ms(revisit_window_ms),
             track_radius_px,

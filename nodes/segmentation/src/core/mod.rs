@@ -80,6 +80,10 @@ pub struct ClassifierSettings {
     /// ...or, when larger (and within the gate), this many times the RMS distance of the
     /// track's fast events from its centre (0: `rest_radius_px` alone).
     pub rest_reach_spreads: f64,
+    /// A new track, once confirmed, ends every confirmed track within this distance of
+    /// its first fast event that it moves away from and that has had no fast event for
+    /// `TAKEOFF_QUIET_US`: those are what an insect that took off left behind (0: never).
+    pub takeoff_radius_px: f64,
     pub revisit_gap_us: i64,
     pub revisit_window_us: i64,
     pub track_radius_px: f64,
@@ -111,6 +115,14 @@ const SLOW_WEIGHT: f32 = 0.02;
 /// last 50 fast events: an insect's outline, not one edge).
 const SPREAD_WEIGHT: f32 = 0.02;
 
+/// A track left behind by a take-off has had no fast event for this long when the new
+/// track of the flight is confirmed (a neighbour still flying has), µs.
+const TAKEOFF_QUIET_US: i64 = 3000;
+/// ...and the new track moves away from it: the cosine between the new track's way from
+/// its first fast event to its centre and the way from the old centre to that first event
+/// is at least this (an insect arriving at a flower another one sits at moves towards it).
+const TAKEOFF_MIN_COSINE: f32 = 0.5;
+
 /// How often dead tracks are swept out of the list, µs.
 const SWEEP_US: i64 = 1000;
 
@@ -119,9 +131,12 @@ const SWEEP_US: i64 = 1000;
 struct Track {
     x: f32,
     y: f32,
-    /// Where it started, px.
+    /// Where its centre was at the last blob test (at first: where it started), px.
     birth_x: f32,
     birth_y: f32,
+    /// Where its first fast event was, px.
+    origin_x: f32,
+    origin_y: f32,
     born_us: i64,
     last_us: i64,
     last_fast_us: i64,
@@ -609,6 +624,44 @@ impl Classifier {
         }
     }
 
+    /// Ends the tracks a take-off left behind, now that `new` (the track at `index`) is
+    /// confirmed: every other confirmed, live track within `takeoff_radius_px` of `new`'s
+    /// first fast event that has had no fast event for `TAKEOFF_QUIET_US` and that `new`
+    /// moves away from (`TAKEOFF_MIN_COSINE`).
+    ///
+    /// An insect that takes off first moves over the pixels it sat on; those events are
+    /// revisits, not fast, so its track stays where it sat while the flight leaves the
+    /// gate and starts a new track. Left alone, the track behind (and a second track the
+    /// insect's blob may have split into on the way in) would take the swaying flower's
+    /// events for insect until `hover_max_ms` (default preset seed 602: 27 000 plant
+    /// events of one flower in 5.5 s). The cost: a second insect sitting within the
+    /// radius loses its track when the first one leaves.
+    fn end_tracks_left_behind(&mut self, t_us: i64, index: usize, new: &Track) {
+        let s = self.settings;
+        if s.takeoff_radius_px <= 0.0 {
+            return;
+        }
+        let reach2 = (s.takeoff_radius_px * s.takeoff_radius_px) as f32;
+        let (wx, wy) = (new.x - new.origin_x, new.y - new.origin_y);
+        let way = wx.hypot(wy);
+        for (j, k) in self.tracks.iter_mut().enumerate() {
+            let (ox, oy) = (new.origin_x - k.x, new.origin_y - k.y);
+            let d2 = ox * ox + oy * oy;
+            let away = wx * ox + wy * oy >= TAKEOFF_MIN_COSINE * way * d2.sqrt();
+            if j != index
+                && k.confirmed
+                && d2 <= reach2
+                && way > 0.0
+                && away
+                && t_us - k.last_fast_us > TAKEOFF_QUIET_US
+                && k.alive(t_us, &s)
+            {
+                // Dead from now on: swept out (and its cells cleared) with the others.
+                k.last_us = i64::MIN / 4;
+            }
+        }
+    }
+
     /// The track stage for a supported event: insect when it falls in the gate of a
     /// confirmed, live track (which it moves); a fast event elsewhere starts a candidate.
     fn track(&mut self, t_us: i64, px: usize, py: usize, fast: bool) -> EventClass {
@@ -689,6 +742,9 @@ impl Classifier {
                     }
                     EventClass::Plant
                 };
+                if k.confirmed && !was_confirmed {
+                    self.end_tracks_left_behind(t_us, i, &k);
+                }
                 let cells = self.grid.cells(k.x, k.y);
                 if cells != k.cells || k.confirmed != was_confirmed {
                     self.grid.mark(k.cells, was_confirmed, false);
@@ -707,6 +763,8 @@ impl Classifier {
                         y,
                         birth_x: x,
                         birth_y: y,
+                        origin_x: x,
+                        origin_y: y,
                         born_us: t_us,
                         last_us: t_us,
                         last_fast_us: t_us,
