@@ -45,12 +45,24 @@ pub const UNSEEN_MAX_SPEED_MOD_PER_MS: f64 = 5.0;
 /// A trajectory that stays within 8 cm of its median position (95 % of its samples) ...
 /// (m). An insect comes and goes: between flowers it travels tens of centimetres in view;
 /// a plant part that the segmentation mistakes for an insect sways in place (strong
-/// wind: ±4 cm, measured 90 % extents of 1.4-7.3 cm on `beeline sim --wind strong`,
-/// against 33-60 cm for insect trajectories).
+/// wind: ±4 cm, measured 90 % extents of 1.4-7.3 cm on `beeline sim --preset small
+/// --wind strong`, against 33-60 cm for insect trajectories). On the default preset in
+/// strong wind the clutter reaches further (95 % extents of 9-25 cm: the segmentation's
+/// tracks slide between neighbouring plant parts); 16 cm removed 21 of its 58 spurious
+/// outputs but also an insect circling a flower at 15 cm radius
+/// (`tests/tracker_streams.rs`), so it stays 8 cm.
 pub const STILL_EXTENT_M: f64 = 0.08;
 /// ... whatever its point rate (f64::INFINITY: swaying plant parts under strong wind gather
 /// 1 000-78 000 points/s, as many as an insect in flight) is clutter, dropped.
 pub const STILL_MIN_POINTS_PER_S: f64 = f64::INFINITY;
+
+/// A trajectory whose smoothed curve has a median speed above this (m/s) is dropped:
+/// insects fly at 0.5-3 m/s, so this is twice the fastest. Clutter clusters whose
+/// per-slice means jump between wrong-disparity points along a line of sight or between
+/// plant parts move at 6-25 m/s median (default preset seeds 601-603, strong wind: 9 of
+/// 83 outputs, all spurious; no output mostly within 3 cm of an insect, on those or the
+/// default or small sessions, is above 2.9 m/s).
+pub const MAX_MEDIAN_SPEED_M_S: f64 = 6.0;
 
 /// Parameters of the tracker node (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
@@ -82,6 +94,7 @@ impl Default for TrackerConfig {
                 min_duration_ms: 100.0,
                 still_extent_m: STILL_EXTENT_M,
                 still_min_points_per_s: STILL_MIN_POINTS_PER_S,
+                max_median_speed_m_s: MAX_MEDIAN_SPEED_M_S,
                 unseen_motion_ms: UNSEEN_MOTION_MS,
                 unseen_max_speed_mod_per_ms: UNSEEN_MAX_SPEED_MOD_PER_MS,
             },
@@ -176,6 +189,7 @@ impl TrackerConfig {
                 .f64_in("min_duration_ms", d.segment.min_duration_ms, 0.0..=3_600_000.0)?,
             still_extent_m: d.segment.still_extent_m,
             still_min_points_per_s: d.segment.still_min_points_per_s,
+            max_median_speed_m_s: d.segment.max_median_speed_m_s,
             unseen_motion_ms: d.segment.unseen_motion_ms,
             unseen_max_speed_mod_per_ms: d.segment.unseen_max_speed_mod_per_ms,
         };

@@ -168,6 +168,10 @@ fn report_drops(drops: Drops, out: &mut Outbox) {
         "trajectories cut at max_trajectory_s",
         drops.tracks_cut_at_max_length,
     );
+    out.count_dropped(
+        "points of trajectories faster than an insect (clutter)",
+        drops.fast_track_points,
+    );
 }
 
 impl Node for TrackerNode {

@@ -38,6 +38,10 @@ pub struct Tracker {
     /// each is settled (no later track can continue it any more).
     pending: Vec<(RawTrack, bool)>,
     next_id: u32,
+    /// Trajectories with a faster median speed (m/s) are dropped after the curve stage.
+    max_median_speed_m_s: f64,
+    /// Points dropped after the curve stage (too fast for an insect).
+    drops: Drops,
     gap_ns: i64,
     rejoin_radius_mod: f64,
     unseen_motion_ms: f64,
@@ -113,10 +117,12 @@ impl Tracker {
             rejoin_radius_mod: segment.rejoin_radius_mod,
             unseen_motion_ms: segment.unseen_motion_ms,
             unseen_max_speed_mod_per_ms: segment.unseen_max_speed_mod_per_ms,
+            max_median_speed_m_s: segment.max_median_speed_m_s,
             segmenter: Segmenter::new(segment),
             smoother: CurveSmoother::new(curve)?,
             pending: Vec::new(),
             next_id: 0,
+            drops: Drops::default(),
         })
     }
 
@@ -135,7 +141,9 @@ impl Tracker {
 
     /// Takes the drop counters.
     pub fn take_drops(&mut self) -> Drops {
-        self.segmenter.take_drops()
+        let mut drops = self.segmenter.take_drops();
+        drops.add(&std::mem::take(&mut self.drops));
+        drops
     }
 
     /// Open clusters and cubes held, and closed tracks waiting for their number.
@@ -263,19 +271,31 @@ impl Tracker {
             .drain(..ready)
             .collect::<Vec<_>>()
             .into_iter()
-            .map(|(track, _)| {
+            .filter_map(|(track, _)| {
+                let points = self.smoother.curve(&track.samples);
+                if median_speed_m_s(&points) > self.max_median_speed_m_s {
+                    self.drops.fast_track_points += track.raw_point_count;
+                    return None;
+                }
                 let id = self.next_id;
                 self.next_id = self.next_id.saturating_add(1);
-                FinishedTrajectory {
+                Some(FinishedTrajectory {
                     id,
                     start_ns: track.start_ns,
                     end_ns: track.end_ns,
                     raw_point_count: track.raw_point_count,
-                    points: self.smoother.curve(&track.samples),
-                }
+                    points,
+                })
             })
             .collect()
     }
+}
+
+/// The median of the curve's speeds (m/s; 0 for an empty curve).
+fn median_speed_m_s(points: &[CurvePoint]) -> f64 {
+    let mut speeds: Vec<f64> = points.iter().map(|p| p.speed_m_s).collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.get(speeds.len() / 2).copied().unwrap_or(0.0)
 }
 
 #[cfg(test)]
@@ -358,5 +378,66 @@ mod tests {
         )
         .sqrt();
         assert!((fast - 0.05).abs() < STEP_TOLERANCE_M, "{fast}");
+    }
+
+    /// A closed track of one sample per 3 ms slice for 1 s whose position takes a step
+    /// of `step_m` along x each slice, in a direction that a fixed-stride sequence
+    /// turns now and then (so the smoothing cannot average the steps away).
+    fn wandering(step_m: f64, start_s: f64) -> RawTrack {
+        let mut fraction = 0.0f64;
+        let mut position = [0.0, 0.0, 1.0];
+        let samples = (0..333)
+            .map(|k| {
+                fraction = (fraction + 0.618_034) % 1.0;
+                let sign = if fraction < 0.75 { 1.0 } else { -1.0 };
+                position[0] += sign * step_m;
+                curve::Sample {
+                    t_ns: ((start_s + k as f64 * 0.003) * 1e9) as i64,
+                    position_m: position,
+                }
+            })
+            .collect::<Vec<_>>();
+        let (first, last) = (samples[0].t_ns, samples[samples.len() - 1].t_ns);
+        RawTrack {
+            start_ns: first,
+            end_ns: last,
+            raw_point_count: 10_000,
+            samples,
+            cluster_start_ns: first,
+            // Far apart in mod units, so that the two tracks of a test are not stitched.
+            first_mod: [start_s * 1000.0, 0.0, 600.0],
+            last_mod: [start_s * 1000.0, 0.0, 600.0],
+            start_velocity_mod_per_ms: [0.0; 3],
+            end_velocity_mod_per_ms: [0.0; 3],
+        }
+    }
+
+    #[test]
+    fn a_trajectory_faster_than_an_insect_is_dropped_and_counted() {
+        let config = crate::TrackerConfig::default();
+        let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
+        // 6 mm per 3 ms slice (forward three times in four: ≈ 1 m/s) is an insect; 100 mm
+        // (≈ 17 m/s) is clutter whose per-slice means jump between wrong-disparity points
+        // or plant parts.
+        let out = tracker.release(vec![wandering(0.006, 0.0), wandering(0.1, 2.0)], true);
+        assert_eq!(out.len(), 1, "{} trajectories", out.len());
+        let median = median_speed_m_s(&out[0].points);
+        assert!(
+            median < crate::config::MAX_MEDIAN_SPEED_M_S / 2.0,
+            "median speed {median}"
+        );
+        assert_eq!(out[0].start_ns, 0);
+        assert_eq!(tracker.take_drops().fast_track_points, 10_000);
+        // Without the rule the fast one comes out too, its median far above the limit.
+        let mut config = crate::TrackerConfig::default();
+        config.segment.max_median_speed_m_s = f64::INFINITY;
+        let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
+        let out = tracker.release(vec![wandering(0.006, 0.0), wandering(0.1, 2.0)], true);
+        assert_eq!(out.len(), 2, "{} trajectories", out.len());
+        let median = median_speed_m_s(&out[1].points);
+        assert!(
+            median > 2.0 * crate::config::MAX_MEDIAN_SPEED_M_S,
+            "median speed {median}"
+        );
     }
 }

@@ -60,6 +60,10 @@ pub struct SegmentParams {
     /// ... and that gathered fewer points than this per second of its duration is
     /// clutter (a flickering or swaying spot of the scene), not an insect: dropped.
     pub still_min_points_per_s: f64,
+    /// A trajectory whose curve's median speed exceeds this (m/s) is clutter linked
+    /// across the scene (wrong-disparity points along a line of sight, plant parts
+    /// taken in turn), not an insect: dropped after the curve stage.
+    pub max_median_speed_m_s: f64,
     /// A track that begins after another went quiet continues it if the two, run on
     /// along their end / first velocities for up to this long (ms), come within
     /// `rejoin_radius_mod` (the end of a landing and the start of a take-off are not
@@ -85,6 +89,9 @@ pub struct Drops {
     pub side_blob_points: u64,
     /// Clusters closed at `max_trajectory_s`.
     pub tracks_cut_at_max_length: u64,
+    /// Points of trajectories whose curve's median speed is above
+    /// `max_median_speed_m_s`: clutter linked across the scene.
+    pub fast_track_points: u64,
 }
 
 impl Drops {
@@ -96,6 +103,7 @@ impl Drops {
         self.still_track_points += other.still_track_points;
         self.side_blob_points += other.side_blob_points;
         self.tracks_cut_at_max_length += other.tracks_cut_at_max_length;
+        self.fast_track_points += other.fast_track_points;
     }
 }
 
