@@ -337,6 +337,47 @@ fn the_tracks_a_take_off_leaves_on_a_swaying_flower_end() {
     );
 }
 
+/// Strong wind, small preset, seed 3, left camera: tracks at rest are dragged over the
+/// swaying plants by the plants' events and take them for insect. Ending a track once
+/// slow events have moved its centre more than `slow_drift_max_px` from where it was at
+/// its last fast event (80 px) measured precision 0.777 → 0.950 at the same recall (0.880);
+/// the bounds leave room on each side.
+#[test]
+fn tracks_dragged_over_swaying_plants_end() {
+    let mut params = SceneParams::small();
+    let (amplitude_m, frequency_hz) = WindLevel::Strong.sway();
+    params.plants.sway_amplitude_m = amplitude_m;
+    params.plants.sway_frequency_hz = frequency_hz;
+    let mut off = ParamSet::new();
+    off.insert("slow_drift_max_px", ParamValue::Double(0.0));
+    let scores = score_recording(
+        &params,
+        3,
+        Camera::Left,
+        &[settings(ParamSet::new()), settings(off)],
+    );
+    let (with_limit, without) = (scores[0], scores[1]);
+    eprintln!(
+        "precision / recall with the drift limit {:.3} / {:.3}, without {:.3} / {:.3}",
+        with_limit.precision(),
+        with_limit.recall(),
+        without.precision(),
+        without.recall()
+    );
+    assert!(
+        with_limit.precision() >= without.precision() + 0.1,
+        "precision {:.3} with the limit, {:.3} without",
+        with_limit.precision(),
+        without.precision()
+    );
+    assert!(
+        with_limit.recall() >= without.recall() - 0.01,
+        "recall {:.3} with the limit, {:.3} without",
+        with_limit.recall(),
+        without.recall()
+    );
+}
+
 fn env_list(name: &str, default: &str) -> Vec<String> {
     std::env::var(name)
         .unwrap_or_else(|_| default.to_string())
@@ -452,11 +493,12 @@ fn optimised_classifier_matches_the_reference_on_simulated_recordings() {
     // unsupported path inside confirmed gates), one camera each: every event gets the
     // class and the track the classifier gave before the speed-ups.
     let variants = scene_variants("small");
-    // The rest radius and the take-off rule came after the reference was frozen: off
-    // for the comparison.
+    // The rest radius, the take-off rule and the drift limit came after the reference
+    // was frozen: off for the comparison.
     let mut params = ParamSet::new();
     params.insert("rest_radius_px", ParamValue::Double(0.0));
     params.insert("takeoff_radius_px", ParamValue::Double(0.0));
+    params.insert("slow_drift_max_px", ParamValue::Double(0.0));
     let settings = settings(params);
     for (label, camera, seed) in [
         ("small, --wind strong", Camera::Left, 2),

@@ -12,6 +12,7 @@
     rest_radius_px: 5.0
     rest_reach_spreads: 2.5
     takeoff_radius_px: 60.0
+    slow_drift_max_px: 80.0
     revisit_gap_ms: 30.0
     revisit_window_ms: 2000.0
     track_radius_px: 14.0

@@ -44,6 +44,9 @@ pub fn from_node_config(
     let takeoff_radius_px = p
         .doc("A new insect track, once confirmed, ends every insect track within this distance of its first fast event that it moves away from and that has had no fast event for 3 ms: what an insect that took off left behind (its first moves revisit the pixels it sat on, are not fast and leave its track on the flower, which would take the flower's events for insect); 0 turns it off.")
         .f64_in("takeoff_radius_px", 60.0, 0.0..=1000.0)?;
+    let slow_drift_max_px = p
+        .doc("An insect track whose centre slow (not flying) events have dragged farther than this from where it was at its last fast event ends: a landed insect moves only as far as its flower sways, a track that slides from one swaying plant part to the next goes farther; 0 turns it off.")
+        .f64_in("slow_drift_max_px", 80.0, 0.0..=10_000.0)?;
     let revisit_gap_ms = p
         .doc("Supported events at one pixel further apart than this start a new visit (burst) of that pixel.")
         .f64_in("revisit_gap_ms", 30.0, 0.1..=10_000.0)?;
@@ -91,6 +94,7 @@ pub fn from_node_config(
             rest_radius_px,
             rest_reach_spreads,
             takeoff_radius_px,
+            slow_drift_max_px,
             revisit_gap_us: ms(revisit_gap_ms),
             revisit_window_us: ms(revisit_window_ms),
             track_radius_px,

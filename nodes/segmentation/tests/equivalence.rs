@@ -36,11 +36,13 @@ impl Lcg {
 /// The settings of `pairs` over the defaults, with the behaviours added after the
 /// reference was frozen switched off (the rest radius: landed insects kept alive by
 /// unsupported events, `tests/classifier.rs`; the take-off rule: tracks an insect left
-/// behind end when its flight is confirmed, `tests/segmentation_sim.rs`).
+/// behind end when its flight is confirmed, and the drift limit: tracks dragged far by
+/// slow events end, both `tests/segmentation_sim.rs`).
 fn settings(pairs: &[(&str, &str)]) -> ClassifierSettings {
     let mut params = ParamSet::new();
     params.insert("rest_radius_px", ParamValue::Double(0.0));
     params.insert("takeoff_radius_px", ParamValue::Double(0.0));
+    params.insert("slow_drift_max_px", ParamValue::Double(0.0));
     for (name, value) in pairs {
         params.insert(*name, ParamValue::parse(name, value).unwrap());
     }

@@ -84,6 +84,9 @@ pub struct ClassifierSettings {
     /// its first fast event that it moves away from and that has had no fast event for
     /// `TAKEOFF_QUIET_US`: those are what an insect that took off left behind (0: never).
     pub takeoff_radius_px: f64,
+    /// A confirmed track whose centre slow events have moved farther than this from
+    /// where it was at its last fast event ends (0: never).
+    pub slow_drift_max_px: f64,
     pub revisit_gap_us: i64,
     pub revisit_window_us: i64,
     pub track_radius_px: f64,
@@ -144,6 +147,10 @@ struct Track {
     /// Mean squared distance of its fast events from its centre (exponential moving
     /// average), px²: the size of its blob while flying.
     spread_px2: f32,
+    /// Its centre at its last fast event, px: slow events may drag it only
+    /// `slow_drift_max_px` from there.
+    anchor_x: f32,
+    anchor_y: f32,
     confirmed: bool,
     /// Blob tests passed.
     passed: u32,
@@ -206,6 +213,8 @@ pub struct Classifier {
     gate_px2: f32,
     /// `rest_radius_px` squared.
     rest_px2: f32,
+    /// `slow_drift_max_px` squared.
+    drift_max_px2: f32,
     /// When dead tracks were last swept out, µs.
     swept_us: i64,
     /// Tracks started so far.
@@ -294,6 +303,7 @@ impl Classifier {
                 .rest_radius_px
                 .min(settings.track_radius_px)
                 .powi(2)) as f32,
+            drift_max_px2: (settings.slow_drift_max_px * settings.slow_drift_max_px) as f32,
             swept_us: i64::MIN / 4,
             tracks_started: 0,
             last_track: None,
@@ -704,6 +714,7 @@ impl Classifier {
                     k.x += FAST_WEIGHT * (x - k.x);
                     k.y += FAST_WEIGHT * (y - k.y);
                     k.last_fast_us = t_us;
+                    (k.anchor_x, k.anchor_y) = (k.x, k.y);
                     k.fast_events += 1;
                     let travel = (k.x - k.birth_x).hypot(k.y - k.birth_y);
                     // Tested when it reaches confirm_events fast events, and again at
@@ -725,6 +736,14 @@ impl Classifier {
                 } else if k.confirmed {
                     k.x += SLOW_WEIGHT * (x - k.x);
                     k.y += SLOW_WEIGHT * (y - k.y);
+                    // A landed insect moves only as far as its flower sways; a track that
+                    // slow (plant) events drag farther has slid off it onto the plants:
+                    // it ends (this event and the ones after it are plant).
+                    let drift2 = (k.x - k.anchor_x).powi(2) + (k.y - k.anchor_y).powi(2);
+                    if self.drift_max_px2 > 0.0 && drift2 > self.drift_max_px2 {
+                        k.confirmed = false;
+                        k.rejected = true;
+                    }
                 }
                 let class = if k.confirmed {
                     k.last_us = t_us;
@@ -770,6 +789,8 @@ impl Classifier {
                         last_fast_us: t_us,
                         fast_events: 1,
                         spread_px2: 0.0,
+                        anchor_x: x,
+                        anchor_y: y,
                         confirmed: false,
                         passed: 0,
                         rejected: false,
