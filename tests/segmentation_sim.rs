@@ -294,88 +294,64 @@ fn insect_events_are_found_with_stated_precision_and_recall() {
     );
 }
 
+/// Scores the left camera of a small-preset, strong-wind recording of `seed` with the
+/// default parameters and with `rule` (a parameter whose 0 turns a behaviour off) at 0,
+/// and asserts that the rule gains at least `min_precision_gain` of precision while
+/// losing at most 0.01 of recall.
+fn assert_rule_gains_precision_in_strong_wind(seed: u64, rule: &str, min_precision_gain: f64) {
+    let mut params = SceneParams::small();
+    let (amplitude_m, frequency_hz) = WindLevel::Strong.sway();
+    params.plants.sway_amplitude_m = amplitude_m;
+    params.plants.sway_frequency_hz = frequency_hz;
+    let mut off = ParamSet::new();
+    off.insert(rule, ParamValue::Double(0.0));
+    let scores = score_recording(
+        &params,
+        seed,
+        Camera::Left,
+        &[settings(ParamSet::new()), settings(off)],
+    );
+    let (with, without) = (scores[0], scores[1]);
+    let (p_with, r_with, p_without, r_without) = (
+        with.precision(),
+        with.recall(),
+        without.precision(),
+        without.recall(),
+    );
+    eprintln!(
+        "seed {seed}, {rule}: precision / recall {p_with:.3} / {r_with:.3} with it, \
+         {p_without:.3} / {r_without:.3} without"
+    );
+    assert!(
+        p_with >= p_without + min_precision_gain,
+        "{rule}: precision {p_with:.3} with it, {p_without:.3} without"
+    );
+    assert!(
+        r_with >= r_without - 0.01,
+        "{rule}: recall {r_with:.3} with it, {r_without:.3} without"
+    );
+}
+
 /// Strong wind, small preset, seed 5, left camera: an insect takes off from a swaying
 /// flower, its first moves revisit the pixels it sat on (not fast), and the flight
 /// starts a new track while the old one (and a second track its blob split into on the
 /// way in) stays on the flower, taking the flower's events for insect until
 /// `hover_max_ms`. Ending those tracks when the flight's track is confirmed
 /// (`takeoff_radius_px`) measured precision 0.857 → 0.956 at the same recall (0.837);
-/// the bounds leave room on each side.
+/// the bound leaves room on each side.
 #[test]
 fn the_tracks_a_take_off_leaves_on_a_swaying_flower_end() {
-    let mut params = SceneParams::small();
-    let (amplitude_m, frequency_hz) = WindLevel::Strong.sway();
-    params.plants.sway_amplitude_m = amplitude_m;
-    params.plants.sway_frequency_hz = frequency_hz;
-    let mut off = ParamSet::new();
-    off.insert("takeoff_radius_px", ParamValue::Double(0.0));
-    let scores = score_recording(
-        &params,
-        5,
-        Camera::Left,
-        &[settings(ParamSet::new()), settings(off)],
-    );
-    let (with_rule, without) = (scores[0], scores[1]);
-    eprintln!(
-        "precision / recall with the take-off rule {:.3} / {:.3}, without {:.3} / {:.3}",
-        with_rule.precision(),
-        with_rule.recall(),
-        without.precision(),
-        without.recall()
-    );
-    assert!(
-        with_rule.precision() >= without.precision() + 0.05,
-        "precision {:.3} with the rule, {:.3} without",
-        with_rule.precision(),
-        without.precision()
-    );
-    assert!(
-        with_rule.recall() >= without.recall() - 0.01,
-        "recall {:.3} with the rule, {:.3} without",
-        with_rule.recall(),
-        without.recall()
-    );
+    assert_rule_gains_precision_in_strong_wind(5, "takeoff_radius_px", 0.05);
 }
 
 /// Strong wind, small preset, seed 3, left camera: tracks at rest are dragged over the
 /// swaying plants by the plants' events and take them for insect. Ending a track once
-/// slow events have moved its centre more than `slow_drift_max_px` from where it was at
-/// its last fast event (80 px) measured precision 0.777 → 0.950 at the same recall (0.880);
-/// the bounds leave room on each side.
+/// slow events have moved its centre more than `slow_drift_max_px` (80) from where it
+/// was at its last fast event measured precision 0.777 → 0.950 at the same recall
+/// (0.880); the bound leaves room on each side.
 #[test]
 fn tracks_dragged_over_swaying_plants_end() {
-    let mut params = SceneParams::small();
-    let (amplitude_m, frequency_hz) = WindLevel::Strong.sway();
-    params.plants.sway_amplitude_m = amplitude_m;
-    params.plants.sway_frequency_hz = frequency_hz;
-    let mut off = ParamSet::new();
-    off.insert("slow_drift_max_px", ParamValue::Double(0.0));
-    let scores = score_recording(
-        &params,
-        3,
-        Camera::Left,
-        &[settings(ParamSet::new()), settings(off)],
-    );
-    let (with_limit, without) = (scores[0], scores[1]);
-    eprintln!(
-        "precision / recall with the drift limit {:.3} / {:.3}, without {:.3} / {:.3}",
-        with_limit.precision(),
-        with_limit.recall(),
-        without.precision(),
-        without.recall()
-    );
-    assert!(
-        with_limit.precision() >= without.precision() + 0.1,
-        "precision {:.3} with the limit, {:.3} without",
-        with_limit.precision(),
-        without.precision()
-    );
-    assert!(
-        with_limit.recall() >= without.recall() - 0.01,
-        "recall {:.3} with the limit, {:.3} without",
-        with_limit.recall(),
-        without.recall()
-    );
+    assert_rule_gains_precision_in_strong_wind(3, "slow_drift_max_px", 0.1);
 }
 
 fn env_list(name: &str, default: &str) -> Vec<String> {

@@ -302,25 +302,38 @@ fn median_speed_m_s(points: &[CurvePoint]) -> f64 {
 mod tests {
     use super::*;
 
-    /// A closed track from `start_s` to `end_s` that begins at `first` and ends at `last`
-    /// (mod units), standing still at either end, in a cluster of its own.
-    fn still_ended(start_s: f64, end_s: f64, first: [f64; 3], last: [f64; 3]) -> RawTrack {
-        let ns = |s: f64| (s * 1e9) as i64;
-        let sample = |t_s: f64, at: [f64; 3]| curve::Sample {
-            t_ns: ns(t_s),
-            position_m: at.map(|c| c * 1e-3),
-        };
+    /// A closed track of `samples` (in time order, at least one) and `raw_point_count`
+    /// points, standing still at either end, first at `first` and last at `last` (mod
+    /// units), in a cluster of its own.
+    fn closed_track(
+        samples: Vec<curve::Sample>,
+        raw_point_count: u64,
+        first: [f64; 3],
+        last: [f64; 3],
+    ) -> RawTrack {
+        let start_ns = samples.first().map_or(0, |s| s.t_ns);
         RawTrack {
-            start_ns: ns(start_s),
-            end_ns: ns(end_s),
-            raw_point_count: 1000,
-            samples: vec![sample(start_s, first), sample(end_s, last)],
-            cluster_start_ns: ns(start_s),
+            start_ns,
+            end_ns: samples.last().map_or(0, |s| s.t_ns),
+            raw_point_count,
+            samples,
+            cluster_start_ns: start_ns,
             first_mod: first,
             last_mod: last,
             start_velocity_mod_per_ms: [0.0; 3],
             end_velocity_mod_per_ms: [0.0; 3],
         }
+    }
+
+    /// A closed track from `start_s` to `end_s` that begins at `first` and ends at `last`
+    /// (mod units), standing still at either end, in a cluster of its own.
+    fn still_ended(start_s: f64, end_s: f64, first: [f64; 3], last: [f64; 3]) -> RawTrack {
+        let sample = |t_s: f64, at: [f64; 3]| curve::Sample {
+            t_ns: (t_s * 1e9) as i64,
+            position_m: at.map(|c| c * 1e-3),
+        };
+        let samples = vec![sample(start_s, first), sample(end_s, last)];
+        closed_track(samples, 1000, first, last)
     }
 
     #[test]
@@ -397,19 +410,9 @@ mod tests {
                 }
             })
             .collect::<Vec<_>>();
-        let (first, last) = (samples[0].t_ns, samples[samples.len() - 1].t_ns);
-        RawTrack {
-            start_ns: first,
-            end_ns: last,
-            raw_point_count: 10_000,
-            samples,
-            cluster_start_ns: first,
-            // Far apart in mod units, so that the two tracks of a test are not stitched.
-            first_mod: [start_s * 1000.0, 0.0, 600.0],
-            last_mod: [start_s * 1000.0, 0.0, 600.0],
-            start_velocity_mod_per_ms: [0.0; 3],
-            end_velocity_mod_per_ms: [0.0; 3],
-        }
+        // Far apart in mod units, so that the two tracks of a test are not stitched.
+        let at = [start_s * 1000.0, 0.0, 600.0];
+        closed_track(samples, 10_000, at, at)
     }
 
     #[test]
