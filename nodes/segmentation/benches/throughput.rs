@@ -10,7 +10,7 @@
 
 use beeline_msgs::ros::{EventPacket, Header, Time};
 use beeline_msgs::to_cdr;
-use beeline_runtime::node::{Input, NodeConfig, Outbox};
+use beeline_runtime::node::{Input, Node, NodeConfig, Outbox};
 use beeline_runtime::params::ParamSet;
 use event_codec::{EventColumns, Evt3Encoder, TriggerColumns};
 use segmentation::core::{Classifier, ClassifierSettings, HeldClassifier};
@@ -21,6 +21,11 @@ use std::time::Instant;
 const HOLD_US: i64 = 16_000;
 /// Repetitions; the median is reported.
 const RUNS: usize = 5;
+/// Passes over the scene per repetition, each with its own fresh classifier (or node),
+/// built before the clock starts: one pass is ≈ 30 ms, and the thread's CPU time
+/// (`/proc/thread-self/schedstat`) advances in scheduler ticks of 4 ms on this kernel, so
+/// one pass alone read 14 % steps; eight read under 2 %.
+const PASSES: usize = 8;
 /// Sensor size, pixels.
 const WIDTH: u16 = 1280;
 const HEIGHT: u16 = 720;
@@ -250,12 +255,16 @@ fn main() {
     let mut class_counts = [0u64; 3];
     let core: Vec<(f64, Option<f64>)> = (0..RUNS)
         .map(|_| {
-            let mut classifier = Classifier::new(settings, WIDTH, HEIGHT);
-            class_counts = [0; 3];
-            rates(n, || {
-                for i in 0..events.len() {
-                    let class = classifier.classify(events.t_us[i], events.x[i], events.y[i]);
-                    class_counts[class as usize] += 1;
+            let mut classifiers: Vec<Classifier> = (0..PASSES)
+                .map(|_| Classifier::new(settings, WIDTH, HEIGHT))
+                .collect();
+            rates(n * PASSES as f64, || {
+                for classifier in &mut classifiers {
+                    class_counts = [0; 3];
+                    for i in 0..events.len() {
+                        let class = classifier.classify(events.t_us[i], events.x[i], events.y[i]);
+                        class_counts[class as usize] += 1;
+                    }
                 }
             })
         })
@@ -268,41 +277,49 @@ fn main() {
     let mut held_out = Vec::with_capacity(events.len());
     let held: Vec<(f64, Option<f64>)> = (0..RUNS)
         .map(|_| {
-            let mut classifier = HeldClassifier::new(held_settings, WIDTH, HEIGHT);
-            held_out.clear();
-            rates(n, || {
-                for i in 0..events.len() {
-                    let (t, x, y, p) = (events.t_us[i], events.x[i], events.y[i], events.p[i]);
-                    classifier.push(t, x, y, p, &mut held_out);
+            let mut classifiers: Vec<HeldClassifier> = (0..PASSES)
+                .map(|_| HeldClassifier::new(held_settings, WIDTH, HEIGHT))
+                .collect();
+            rates(n * PASSES as f64, || {
+                for classifier in &mut classifiers {
+                    held_out.clear();
+                    for i in 0..events.len() {
+                        let (t, x, y, p) = (events.t_us[i], events.x[i], events.y[i], events.p[i]);
+                        classifier.push(t, x, y, p, &mut held_out);
+                    }
+                    classifier.flush(&mut held_out);
                 }
-                classifier.flush(&mut held_out);
             })
         })
         .collect();
     let packets = packets(&events);
     let node: Vec<(f64, Option<f64>)> = (0..RUNS)
         .map(|_| {
-            let mut node = Segmentation::from_node_config(&config()).unwrap();
+            let mut nodes: Vec<Box<dyn Node>> = (0..PASSES)
+                .map(|_| Segmentation::from_node_config(&config()).unwrap())
+                .collect();
             let mut outbox = Outbox::new();
-            rates(n, || {
-                for (stamp_ns, cdr) in &packets {
-                    node.on_input(
-                        Input {
-                            port: 0,
-                            stamp_ns: *stamp_ns,
-                            cdr,
-                        },
-                        &mut outbox,
-                    )
-                    .unwrap();
-                    outbox.take_published();
+            rates(n * PASSES as f64, || {
+                for node in &mut nodes {
+                    for (stamp_ns, cdr) in &packets {
+                        node.on_input(
+                            Input {
+                                port: 0,
+                                stamp_ns: *stamp_ns,
+                                cdr,
+                            },
+                            &mut outbox,
+                        )
+                        .unwrap();
+                        outbox.take_published();
+                    }
                 }
             })
         })
         .collect();
     let [noise, plant, insect] = class_counts;
     println!(
-        "synthetic {WIDTH}x{HEIGHT}, {:.1} s, {} events ({:.2} Mev/s of sensor time); classified noise {noise}, plant {plant}, insect {insect}; median of {RUNS}",
+        "synthetic {WIDTH}x{HEIGHT}, {:.1} s, {} events ({:.2} Mev/s of sensor time); classified noise {noise}, plant {plant}, insect {insect}; median of {RUNS} runs of {PASSES} passes",
         DURATION_US as f64 * 1e-6,
         events.len(),
         n / (DURATION_US as f64 * 1e-6) * 1e-6
