@@ -9,6 +9,10 @@
 /// a gate overlaps 2–3 cells a side.
 const CELL_SHIFT: u32 = 4;
 
+/// How far a track's centre may move from where its cells were computed before they
+/// must be computed again, px: the cells cover this much more than the gate.
+pub(super) const CENTRE_SLACK_PX: f32 = 2.0;
+
 /// Cells a track's gate overlaps: columns `x0..=x1`, rows `y0..=y1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Cells {
@@ -39,14 +43,15 @@ impl GateGrid {
             cols,
             rows,
             // The gate compares squared distances in f32; one pixel of slack covers its
-            // rounding with room to spare.
-            reach_px: radius_px as f32 + 1.0,
+            // rounding with room to spare; the centre may have moved by the slack since.
+            reach_px: radius_px as f32 + 1.0 + CENTRE_SLACK_PX,
             any: vec![0; cols * rows],
             confirmed: vec![0; cols * rows],
         }
     }
 
-    /// The cells the gate of a track centred at (x, y) may reach.
+    /// The cells the gate of a track centred within `CENTRE_SLACK_PX` of (x, y) (in x and
+    /// in y) may reach.
     pub(super) fn cells(&self, x: f32, y: f32) -> Cells {
         let cell = |v: f32, count: usize| {
             // `as` saturates (negative and NaN to 0), then clamp into the grid.

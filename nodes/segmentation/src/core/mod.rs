@@ -158,8 +158,13 @@ struct Track {
     rejected: bool,
     /// Serial number (diagnostics).
     id: u64,
-    /// The cells of the gate grid it is counted in (with its `confirmed` state).
+    /// The cells of the gate grid it is counted in (with its `confirmed` state)...
     cells: Cells,
+    /// ...computed for a centre here, px: they cover the gate of any centre within
+    /// `grid::CENTRE_SLACK_PX` of it (a track moves a fraction of a pixel per event, so
+    /// the cells are recomputed every few pixels instead of on every event).
+    cells_x: f32,
+    cells_y: f32,
 }
 
 /// Sentinel for "never" in the per-pixel planes (µs relative to the origin): further in
@@ -252,6 +257,33 @@ fn bound_i32(since: i64) -> i32 {
     since.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
 }
 
+/// Points of the plane fit's 5×5 block, row by row, left to right.
+const PLANE_POINTS: usize = 25;
+/// Per point of the block: its column offset dx, row offset dy, and their products...
+const PLANE_DX: [i32; PLANE_POINTS] = plane_weights(1, 0);
+const PLANE_DY: [i32; PLANE_POINTS] = plane_weights(0, 1);
+const PLANE_DX2: [i32; PLANE_POINTS] = plane_weights(2, 0);
+const PLANE_DY2: [i32; PLANE_POINTS] = plane_weights(0, 2);
+const PLANE_DXY: [i32; PLANE_POINTS] = plane_weights(1, 1);
+/// ...and 1 for a neighbour, 0 for the centre (the event itself).
+const PLANE_NEIGHBOUR: [i32; PLANE_POINTS] = {
+    let mut w = [1; PLANE_POINTS];
+    w[PLANE_POINTS / 2] = 0;
+    w
+};
+
+/// `dx^px · dy^py` per point of the block.
+const fn plane_weights(px: u32, py: u32) -> [i32; PLANE_POINTS] {
+    let mut w = [0; PLANE_POINTS];
+    let mut i = 0;
+    while i < PLANE_POINTS {
+        let (dx, dy) = ((i % 5) as i32 - 2, (i / 5) as i32 - 2);
+        w[i] = dx.pow(px) * dy.pow(py);
+        i += 1;
+    }
+    w
+}
+
 /// The speed `1/‖(a, b)‖` of the plane `t = a·dx + b·dy + c` from the sums of the
 /// normal equations: `[n, Σdx, Σdy, Σdx², Σdy², Σdx·dy]` and `[Σt, Σdx·t, Σdy·t]`
 /// (0 when the points are degenerate, infinite for a flat plane).
@@ -320,19 +352,26 @@ impl Classifier {
         if x >= self.width || y >= self.height {
             return EventClass::Noise;
         }
-        let s = self.settings;
+        // The settings this needs, not a copy of all of them (a memcpy per event).
+        let (min_support, revisit_gap_us, revisit_window_us, min_speed_px_s, hold_us) = (
+            self.settings.min_support,
+            self.settings.revisit_gap_us,
+            self.settings.revisit_window_us,
+            self.settings.min_insect_speed_px_s,
+            self.settings.hold_us,
+        );
         let r = self.relative(t_us);
         let pixel = y * self.width + x;
         self.last_candidate = None;
-        let supported = self.support(r, x, y) >= s.min_support;
+        let supported = self.support(r, x, y) >= min_support;
         let class = if supported {
             let burst = &mut self.bursts[pixel];
-            if r - i64::from(burst.signal) > s.revisit_gap_us {
+            if r - i64::from(burst.signal) > revisit_gap_us {
                 burst.previous = burst.signal;
             }
             burst.signal = r as i32;
-            let revisited = r - i64::from(burst.previous) <= s.revisit_window_us;
-            let fast = !revisited && self.speed_px_s(r, x, y) >= s.min_insect_speed_px_s;
+            let revisited = r - i64::from(burst.previous) <= revisit_window_us;
+            let fast = !revisited && self.speed_px_s(r, x, y) >= min_speed_px_s;
             self.track(t_us, x, y, fast)
         } else if self.grid.confirmed_near(x, y)
             && self.in_confirmed_track(t_us, x as f32, y as f32)
@@ -341,7 +380,7 @@ impl Classifier {
             // insect): taken for insect inside a confirmed track, without moving it.
             EventClass::Insect
         } else {
-            if s.hold_us > 0 && self.grid.any_near(x, y) {
+            if hold_us > 0 && self.grid.any_near(x, y) {
                 // Inside a candidate's gate: noise unless the candidate is confirmed
                 // (then, like the events in a confirmed gate, insect).
                 self.last_candidate = self.candidate_at(t_us, x as f32, y as f32);
@@ -422,45 +461,44 @@ impl Classifier {
         if x < 2 || y < 2 || x + 2 >= w || y + 2 >= self.height {
             return self.speed_at_border(since, t_us, x, y, min_points);
         }
-        let mut block = [[0i32; 5]; 5];
-        for (dy, row) in block.iter_mut().enumerate() {
+        // The 5×5 block row by row, left to right, as one flat array; the offset sums
+        // are dot products with constant weight arrays.
+        let mut times = [0i32; PLANE_POINTS];
+        for (dy, row) in times.chunks_exact_mut(5).enumerate() {
             let start = (y + dy - 2) * w + x - 2;
-            row.copy_from_slice(&self.last_us[start..start + 5]);
-        }
-        let mut n = 1i32;
-        let (mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0i32, 0i32, 0i32, 0i32, 0i32);
-        for (r, row) in block.iter().enumerate() {
-            let dy = r as i32 - 2;
-            for (c, &t) in row.iter().enumerate() {
-                let dx = c as i32 - 2;
-                // The centre is this event (in n with zero offsets), not a neighbour.
-                let valid = i32::from(t >= since && (r, c) != (2, 2));
-                n += valid;
-                sx += valid * dx;
-                sy += valid * dy;
-                sxx += valid * dx * dx;
-                syy += valid * dy * dy;
-                sxy += valid * dx * dy;
+            for (t, &last) in row.iter_mut().zip(&self.last_us[start..start + 5]) {
+                *t = last;
             }
         }
+        let mut valid = [0i32; PLANE_POINTS];
+        for ((v, &t), &neighbour) in valid.iter_mut().zip(&times).zip(&PLANE_NEIGHBOUR) {
+            // The centre is this event (in n with zero offsets), not a neighbour.
+            *v = i32::from(t >= since) & neighbour;
+        }
+        let weighted = |weights: &[i32; PLANE_POINTS]| -> i32 {
+            valid.iter().zip(weights).map(|(v, w)| v * w).sum()
+        };
+        let n = 1 + valid.iter().sum::<i32>();
+        let (sx, sy) = (weighted(&PLANE_DX), weighted(&PLANE_DY));
+        let (sxx, syy, sxy) = (
+            weighted(&PLANE_DX2),
+            weighted(&PLANE_DY2),
+            weighted(&PLANE_DXY),
+        );
         if n < min_points {
             return 0.0;
         }
         let (mut st, mut sxt, mut syt) = (0.0f64, 0.0f64, 0.0f64);
-        for (r, row) in block.iter().enumerate() {
-            let dy = r as f64 - 2.0;
-            for (c, &t) in row.iter().enumerate() {
-                let dx = c as f64 - 2.0;
-                // Times relative to the event (seconds) keep the sums well conditioned.
-                let dt = if t >= since && (r, c) != (2, 2) {
-                    (i64::from(t) - t_us) as f64 * 1e-6
-                } else {
-                    0.0
-                };
-                st += dt;
-                sxt += dx * dt;
-                syt += dy * dt;
-            }
+        for (i, (&t, &v)) in times.iter().zip(&valid).enumerate() {
+            // Times relative to the event (seconds) keep the sums well conditioned.
+            let dt = if v != 0 {
+                (i64::from(t) - t_us) as f64 * 1e-6
+            } else {
+                0.0
+            };
+            st += dt;
+            sxt += f64::from(PLANE_DX[i]) * dt;
+            syt += f64::from(PLANE_DY[i]) * dt;
         }
         solve_plane([n, sx, sy, sxx, syy, sxy], [st, sxt, syt])
     }
@@ -609,7 +647,7 @@ impl Classifier {
     /// track alive: a landed insect moves only with its slowly swaying flower and fires
     /// few events, most without neighbours, and the gate around it is mostly flower.
     fn in_confirmed_track(&mut self, t_us: i64, x: f32, y: f32) -> bool {
-        let s = self.settings;
+        let s = &self.settings;
         let (gate, rest) = (self.gate_px2, self.rest_px2);
         let spreads2 = (s.rest_reach_spreads * s.rest_reach_spreads) as f32;
         let found = self.tracks.iter_mut().find(|k| {
@@ -621,7 +659,7 @@ impl Classifier {
             };
             k.confirmed
                 && (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y) <= reach
-                && k.alive(t_us, &s)
+                && k.alive(t_us, s)
         });
         match found {
             Some(k) => {
@@ -675,13 +713,13 @@ impl Classifier {
     /// The track stage for a supported event: insect when it falls in the gate of a
     /// confirmed, live track (which it moves); a fast event elsewhere starts a candidate.
     fn track(&mut self, t_us: i64, px: usize, py: usize, fast: bool) -> EventClass {
-        let s = self.settings;
+        let s = &self.settings;
         // Dead tracks are skipped below and swept out once a millisecond (or when the
         // list is full), not on every event.
         if t_us - self.swept_us >= SWEEP_US || self.tracks.len() == MAX_TRACKS {
             let grid = &mut self.grid;
             self.tracks.retain(|k| {
-                let alive = k.alive(t_us, &s);
+                let alive = k.alive(t_us, s);
                 if !alive {
                     grid.mark(k.cells, k.confirmed, false);
                 }
@@ -700,14 +738,18 @@ impl Classifier {
         };
         for (i, k) in candidates.iter().enumerate() {
             let d = (k.x - x) * (k.x - x) + (k.y - y) * (k.y - y);
-            if d <= gate && nearest.is_none_or(|(_, best)| d < best) && k.alive(t_us, &s) {
+            if d <= gate && nearest.is_none_or(|(_, best)| d < best) && k.alive(t_us, s) {
                 nearest = Some((i, d));
             }
         }
         match nearest {
             Some((i, _)) => {
-                let mut k = self.tracks[i];
+                // Updated in place (a copy of the track in and out cost more than the
+                // update itself); copied only for the rare blob test and take-off.
+                let drift_max_px2 = self.drift_max_px2;
+                let k = &mut self.tracks[i];
                 let was_confirmed = k.confirmed;
+                let mut test = false;
                 if fast {
                     let d2 = (x - k.x) * (x - k.x) + (y - k.y) * (y - k.y);
                     k.spread_px2 += SPREAD_WEIGHT * (d2 - k.spread_px2);
@@ -716,23 +758,14 @@ impl Classifier {
                     k.last_fast_us = t_us;
                     (k.anchor_x, k.anchor_y) = (k.x, k.y);
                     k.fast_events += 1;
-                    let travel = (k.x - k.birth_x).hypot(k.y - k.birth_y);
                     // Tested when it reaches confirm_events fast events, and again at
                     // every doubling (a plant edge that once looked compact is caught
                     // later), each time across the way it went since the last test.
-                    if !k.rejected
+                    test = !k.rejected
                         && k.fast_events >= s.confirm_events
                         && k.fast_events.is_power_of_two()
-                        && f64::from(travel) >= s.confirm_travel_px
-                    {
-                        let compact = self.is_compact(t_us, &k);
-                        k.passed += u32::from(compact);
-                        k.confirmed = compact && k.passed >= s.confirm_tests;
-                        k.rejected = !compact;
-                        self.decisions += u64::from(k.confirmed || k.rejected);
-                        k.birth_x = k.x;
-                        k.birth_y = k.y;
-                    }
+                        && f64::from((k.x - k.birth_x).hypot(k.y - k.birth_y))
+                            >= s.confirm_travel_px;
                 } else if k.confirmed {
                     k.x += SLOW_WEIGHT * (x - k.x);
                     k.y += SLOW_WEIGHT * (y - k.y);
@@ -740,11 +773,23 @@ impl Classifier {
                     // slow (plant) events drag farther has slid off it onto the plants:
                     // it ends (this event and the ones after it are plant).
                     let drift2 = (k.x - k.anchor_x).powi(2) + (k.y - k.anchor_y).powi(2);
-                    if self.drift_max_px2 > 0.0 && drift2 > self.drift_max_px2 {
+                    if drift_max_px2 > 0.0 && drift2 > drift_max_px2 {
                         k.confirmed = false;
                         k.rejected = true;
                     }
                 }
+                if test {
+                    let tested = self.tracks[i];
+                    let compact = self.is_compact(t_us, &tested);
+                    let k = &mut self.tracks[i];
+                    k.passed += u32::from(compact);
+                    k.confirmed = compact && k.passed >= s.confirm_tests;
+                    k.rejected = !compact;
+                    self.decisions += u64::from(k.confirmed || k.rejected);
+                    k.birth_x = k.x;
+                    k.birth_y = k.y;
+                }
+                let k = &mut self.tracks[i];
                 let class = if k.confirmed {
                     k.last_us = t_us;
                     self.last_track = Some(k.id);
@@ -762,15 +807,20 @@ impl Classifier {
                     EventClass::Plant
                 };
                 if k.confirmed && !was_confirmed {
-                    self.end_tracks_left_behind(t_us, i, &k);
+                    let new = *k;
+                    self.end_tracks_left_behind(t_us, i, &new);
                 }
-                let cells = self.grid.cells(k.x, k.y);
-                if cells != k.cells || k.confirmed != was_confirmed {
-                    self.grid.mark(k.cells, was_confirmed, false);
-                    self.grid.mark(cells, k.confirmed, true);
-                    k.cells = cells;
+                let k = &mut self.tracks[i];
+                let moved = (k.x - k.cells_x).abs().max((k.y - k.cells_y).abs());
+                if moved > grid::CENTRE_SLACK_PX || k.confirmed != was_confirmed {
+                    let cells = self.grid.cells(k.x, k.y);
+                    (k.cells_x, k.cells_y) = (k.x, k.y);
+                    if cells != k.cells || k.confirmed != was_confirmed {
+                        self.grid.mark(k.cells, was_confirmed, false);
+                        self.grid.mark(cells, k.confirmed, true);
+                        k.cells = cells;
+                    }
                 }
-                self.tracks[i] = k;
                 class
             }
             None => {
@@ -796,6 +846,8 @@ impl Classifier {
                         rejected: false,
                         id: self.tracks_started,
                         cells,
+                        cells_x: x,
+                        cells_y: y,
                     });
                     self.last_candidate = Some(self.tracks_started);
                     self.tracks_started += 1;
