@@ -7,7 +7,8 @@
 mod cmd_score;
 
 use beeline_sim::score::{
-    count_segmentation, score_depth, segmentation_score, DepthSample, Part, Track, Tracks,
+    count_segmentation, flight_bins, parse_stays, score_depth, segmentation_score, DepthSample,
+    Part, Track, Tracks,
 };
 use beeline_sim::{write_session, Label, SceneParams, SourceClass};
 use serde_json::{json, Value};
@@ -356,4 +357,33 @@ fn segmentation_and_depth_metrics() {
     assert!((d.disparity_error_steps.unwrap().median - expected_steps).abs() < DEPTH_TOLERANCE);
     // Points in bins 0..49 of the 100 visible bins.
     assert!((d.flight_time_covered - 0.5).abs() < EXACT_TOLERANCE);
+
+    // Landed for 0.7-0.899 s (bins 70-89, whose middles lie inside), hovering 0.2-0.4 s,
+    // and another insect landed at 0.1-0.3 s: only insect 0's landing leaves the flight
+    // time, which is then bins 0-69 and 90-99, half of them (0-49) covered.
+    let stays = parse_stays(
+        "trajectory_id,flower_id,kind,t_start_s,t_end_s\n\
+         0,3,hover,0.200000,0.400000\n\
+         0,4,landed,0.700000,0.899000\n\
+         1,4,landed,0.100000,0.300000\n",
+        "truth/stays.csv",
+    )
+    .unwrap();
+    let (flight, left_out) = flight_bins(&visible, &stays);
+    assert_eq!(left_out, 20);
+    let expected: Vec<i64> = (0..70).chain(90..100).collect();
+    assert_eq!(flight[&0], expected);
+    let d = score_depth(&points, &tracks, &flight, 1000.0, 0.125);
+    assert!((d.flight_time_covered - 50.0 / 80.0).abs() < EXACT_TOLERANCE);
+    // A kind that is neither is an error naming the file, the line and the value.
+    let err = parse_stays(
+        "trajectory_id,flower_id,kind,t_start_s,t_end_s\n0,3,perched,0.1,0.2\n",
+        "truth/stays.csv",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("truth/stays.csv") && err.contains('2') && err.contains("perched"),
+        "{err}"
+    );
 }

@@ -66,6 +66,7 @@ fn same_seed_same_bytes_and_files_decode_to_the_simulated_events() {
         "flowers.yaml",
         "truth/markers.json",
         "truth/visits.csv",
+        "truth/stays.csv",
         "truth/trajectories_world.csv",
     ] {
         assert!(a.path().join(name).exists(), "{name} missing");

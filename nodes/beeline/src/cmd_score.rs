@@ -5,8 +5,9 @@ use anyhow::Context;
 use beeline_msgs::ros::EventPacket;
 use beeline_runtime::bag::BagReader;
 use beeline_sim::score::{
-    attribute_depth_point, count_segmentation, score_depth, score_files, segmentation_score,
-    DepthSample, EventKey, Part, ScoreReport, Tracks, DEPTH_COVERAGE_BIN_S,
+    attribute_depth_point, count_segmentation, flight_bins, parse_stays, read_optional,
+    score_depth, score_files, segmentation_score, DepthSample, EventKey, Part, ScoreReport,
+    StayRow, Tracks, DEPTH_COVERAGE_BIN_S,
 };
 use beeline_sim::{Label, SourceClass};
 use clap::Args;
@@ -82,6 +83,15 @@ pub struct DepthCoverage {
     /// Of the bins seen by both without a point, those in which the true insect moved
     /// slower than `SLOW_SPEED_MPS` (landed or hovering).
     pub uncovered_slow: usize,
+    /// Of the bins seen by both without a point, those in a landed and in a hovering stay
+    /// (`truth/stays.csv`; `None` without it).
+    pub uncovered_stays: Option<(usize, usize)>,
+    /// Bins seen by both that lie in a landed stay (`truth/stays.csv`), left out of the
+    /// flight time (`None`: the session has no stays.csv, nothing left out).
+    pub landed_bins: Option<usize>,
+    /// Share of all the bins seen by both with a point, landed stays included (the
+    /// headline figure before stays.csv).
+    pub covered_with_landed: f64,
 }
 
 impl DepthCoverage {
@@ -115,6 +125,27 @@ impl DepthCoverage {
                     "{:.1} % (under {SLOW_SPEED_MPS} m/s: landed or hovering)",
                     share(self.uncovered_slow)
                 ),
+            ),
+            (
+                "depth: uncovered, at flowers",
+                match self.uncovered_stays {
+                    Some((landed, hovering)) => format!(
+                        "{:.1} % landed, {:.1} % hovering",
+                        share(landed),
+                        share(hovering)
+                    ),
+                    None => "no truth/stays.csv".to_string(),
+                },
+            ),
+            (
+                "depth: covered incl. landed stays",
+                match self.landed_bins {
+                    Some(n) => format!(
+                        "{:.1} % ({n} bins of landed stays, left out of the flight time)",
+                        self.covered_with_landed * 100.0
+                    ),
+                    None => "no truth/stays.csv: nothing left out".to_string(),
+                },
             ),
         ]
         .iter()
@@ -174,6 +205,7 @@ fn depth_coverage(
     truth_event: &Tracks,
     seen: &[InsectBins; 2],
     kept: &[Option<InsectBins>; 2],
+    stays: Option<&[StayRow]>,
 ) -> DepthCoverage {
     let mut covered = InsectBins::new();
     for p in points {
@@ -186,6 +218,7 @@ fn depth_coverage(
     }
     let both = intersect(&seen[0], &seen[1]);
     let (mut out_one, mut out_both, mut unmatched, mut slow) = (0, 0, 0, 0);
+    let (mut landed, mut hovering) = (0, 0);
     for (id, bins) in &both {
         for bin in bins {
             if covered.get(id).is_some_and(|c| c.contains(bin)) {
@@ -197,6 +230,18 @@ fn depth_coverage(
             };
             if bin_speed_mps(truth_event, *id, *bin).is_some_and(|v| v < SLOW_SPEED_MPS) {
                 slow += 1;
+            }
+            let mid = (*bin as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
+            if let Some(stay) = stays
+                .into_iter()
+                .flatten()
+                .find(|s| s.trajectory_id == *id && s.t_start_s <= mid && mid <= s.t_end_s)
+            {
+                if stay.landed {
+                    landed += 1;
+                } else {
+                    hovering += 1;
+                }
             }
             match kept.iter().filter(|k| kept_by(k)).count() {
                 2 => unmatched += 1,
@@ -215,6 +260,9 @@ fn depth_coverage(
         uncovered_segmented_out_both: out_both,
         uncovered_slow: slow,
         uncovered_unmatched: unmatched,
+        uncovered_stays: stays.map(|_| (landed, hovering)),
+        landed_bins: None,
+        covered_with_landed: 0.0,
     }
 }
 
@@ -291,10 +339,28 @@ pub fn score_with_coverage(
                 xyz_m: p.xyz_m,
             })
             .collect();
-        // Flight time stereo can cover: bins in which both cameras saw the insect.
+        // Flight time stereo can cover: bins in which both cameras saw the insect, less
+        // its landed stays (sessions written before truth/stays.csv existed: all of them).
         let both = as_lists(&intersect(&seen[0], &seen[1]));
-        report.depth = Part::Scored(score_depth(&points, &truth_event, &both, rig.0, rig.1));
-        coverage = Some(depth_coverage(&points, &truth_event, &seen, &kept_bins));
+        let stays = match read_optional(&truth_dir.join("stays.csv"))? {
+            Some(text) => Some(parse_stays(&text, "truth/stays.csv")?),
+            None => None,
+        };
+        let (flight, landed_bins) = match &stays {
+            Some(stays) => flight_bins(&both, stays),
+            None => (both.clone(), 0),
+        };
+        let depth = score_depth(&points, &truth_event, &flight, rig.0, rig.1);
+        let with_landed = if stays.is_some() {
+            score_depth(&points, &truth_event, &both, rig.0, rig.1).flight_time_covered
+        } else {
+            depth.flight_time_covered
+        };
+        report.depth = Part::Scored(depth);
+        let mut c = depth_coverage(&points, &truth_event, &seen, &kept_bins, stays.as_deref());
+        c.landed_bins = stays.is_some().then_some(landed_bins);
+        c.covered_with_landed = with_landed;
+        coverage = Some(c);
     }
     Ok((report, coverage))
 }
@@ -436,7 +502,7 @@ mod tests {
         // Segmentation: bin 2 kept in neither camera, bin 3 in the left only, bins 4
         // and 6 kept in both but without points.
         let kept = [Some(bins(&[0, 1, 3, 4, 5, 6])), Some(bins(&[1, 4, 5, 6]))];
-        let c = depth_coverage(&points, &truth, &seen, &kept);
+        let c = depth_coverage(&points, &truth, &seen, &kept, None);
         assert_eq!(c.bins_seen_left, 7);
         assert_eq!(c.bins_seen_both, 6);
         assert_eq!(c.bins_left_only, 1);
@@ -446,8 +512,25 @@ mod tests {
         assert_eq!(c.uncovered_unmatched, 2);
         // Bins 2 (20-30 ms) is still; bins 3, 4, 6 are at 1 m/s.
         assert_eq!(c.uncovered_slow, 1);
+        assert_eq!(c.uncovered_stays, None);
+        // Landed over bin 2, hovering over bins 3-4 (middles 35 and 45 ms), another
+        // insect landed over bin 6: uncovered, one bin landed and two hovering.
+        let stay = |trajectory_id, landed, t_start_s, t_end_s| StayRow {
+            trajectory_id,
+            flower_id: 0,
+            landed,
+            t_start_s,
+            t_end_s,
+        };
+        let stays = [
+            stay(0, true, 0.02, 0.03),
+            stay(0, false, 0.031, 0.049),
+            stay(7, true, 0.06, 0.07),
+        ];
+        let c = depth_coverage(&points, &truth, &seen, &kept, Some(&stays));
+        assert_eq!(c.uncovered_stays, Some((1, 2)));
         // Without segmentation output every uncovered bin counts as unmatched.
-        let c = depth_coverage(&points, &truth, &seen, &[None, None]);
+        let c = depth_coverage(&points, &truth, &seen, &[None, None], None);
         assert_eq!(c.uncovered_unmatched, 4);
         assert_eq!(
             c.uncovered_segmented_out_one + c.uncovered_segmented_out_both,
@@ -460,7 +543,7 @@ mod tests {
         let (truth, mut points) = scene(&[1]);
         points[0].xyz_m[0] += 2.0 * beeline_sim::score::DEPTH_ATTRIBUTION_RADIUS_M;
         let seen = [bins(&[1]), bins(&[1])];
-        let c = depth_coverage(&points, &truth, &seen, &[None, None]);
+        let c = depth_coverage(&points, &truth, &seen, &[None, None], None);
         assert!(c.covered_of_seen_left.abs() < EXACT_TOLERANCE);
         assert_eq!(c.uncovered_unmatched, 1);
     }

@@ -43,6 +43,19 @@ pub struct InsectFlight {
     pub cruise_speeds_mps: Vec<f64>,
 }
 
+/// One stay of an insect at a flower: a maximal run of samples hovering above it or
+/// sitting on it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stay {
+    /// Flower index (`World::flowers`).
+    pub flower: usize,
+    /// Sitting on the flower (moving with its sway) rather than hovering above it.
+    pub landed: bool,
+    /// Times of the first and the last sample of the run, seconds.
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
 impl InsectFlight {
     /// Position at `t_s` (linear between samples), `None` outside the trajectory.
     pub fn position_at(&self, t_s: f64) -> Option<Point3<f64>> {
@@ -61,6 +74,34 @@ impl InsectFlight {
     /// Time of sample `i`, seconds.
     pub fn time_s(&self, i: usize) -> f64 {
         self.start_s + i as f64 * self.dt_s
+    }
+
+    /// The stays at flowers, in time order.
+    pub fn stays(&self) -> Vec<Stay> {
+        let mut stays: Vec<Stay> = Vec::new();
+        let mut previous = Phase::Flight;
+        for (i, &phase) in self.phases.iter().enumerate() {
+            let t = self.time_s(i);
+            let (flower, landed) = match phase {
+                Phase::Flight => {
+                    previous = phase;
+                    continue;
+                }
+                Phase::Hover(f) => (f, false),
+                Phase::Landed(f) => (f, true),
+            };
+            match stays.last_mut() {
+                Some(stay) if phase == previous => stay.end_s = t,
+                _ => stays.push(Stay {
+                    flower,
+                    landed,
+                    start_s: t,
+                    end_s: t,
+                }),
+            }
+            previous = phase;
+        }
+        stays
     }
 }
 
@@ -335,6 +376,39 @@ mod tests {
                         d_across.norm() > 1e-4,
                         "two stays at flower {fa} share a spot"
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn stays_are_the_runs_of_hover_and_landed_samples() {
+        for (landing_probability, landed) in [(1.0, true), (0.0, false)] {
+            let mut params = SceneParams::small();
+            params.insects.visits = [3, 3];
+            params.insects.landing_probability = landing_probability;
+            params.insects.start_fraction_max = 0.0;
+            params.measurement_duration_s = 60.0;
+            let scene = Scene::build(&params, 2).unwrap();
+            for flight in &scene.insects {
+                let stays = flight.stays();
+                assert_eq!(stays.len(), 3, "insect {}: {stays:?}", flight.id);
+                for (k, stay) in stays.iter().enumerate() {
+                    assert_eq!(stay.landed, landed);
+                    let sample = |t: f64| ((t - flight.start_s) / flight.dt_s).round() as usize;
+                    let (first, last) = (sample(stay.start_s), sample(stay.end_s));
+                    let phase = flight.phases[first];
+                    assert!(
+                        flight.phases[first..=last].iter().all(|p| *p == phase),
+                        "insect {} stay {k} mixes phases",
+                        flight.id
+                    );
+                    // Flight on either side: a stay is a maximal run.
+                    assert_eq!(flight.phases[first - 1], Phase::Flight);
+                    assert_eq!(flight.phases.get(last + 1), Some(&Phase::Flight));
+                    // The dwell is 0.5-1 s in the small preset.
+                    let length_s = stay.end_s - stay.start_s;
+                    assert!((0.49..=1.01).contains(&length_s), "{length_s} s");
                 }
             }
         }

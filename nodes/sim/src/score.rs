@@ -297,6 +297,78 @@ pub fn parse_visits(text: &str, file: &str) -> Result<Vec<VisitRow>> {
     .collect()
 }
 
+/// One stay of an insect at a flower (`truth/stays.csv`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StayRow {
+    /// Trajectory id.
+    pub trajectory_id: u32,
+    /// Flower id (flowers.yaml).
+    pub flower_id: u32,
+    /// Sitting on the flower (`landed`) rather than hovering above it (`hover`).
+    pub landed: bool,
+    /// First and last sample of the stay, s.
+    pub t_start_s: f64,
+    pub t_end_s: f64,
+}
+
+/// Parses `trajectory_id,flower_id,kind,t_start_s,t_end_s` (kind `landed` or `hover`).
+pub fn parse_stays(text: &str, file: &str) -> Result<Vec<StayRow>> {
+    csv_rows(text, file, "trajectory_id,flower_id,kind,t_start_s,t_end_s")?
+        .map(|(line, row)| {
+            let landed = match row.get(2).copied().unwrap_or("") {
+                "landed" => true,
+                "hover" => false,
+                other => {
+                    return Err(parse_error(
+                        file,
+                        line,
+                        format!("field kind = {other:?} is neither \"landed\" nor \"hover\""),
+                    ))
+                }
+            };
+            Ok(StayRow {
+                trajectory_id: field(&row, 0, "trajectory_id", file, line)?,
+                flower_id: field(&row, 1, "flower_id", file, line)?,
+                landed,
+                t_start_s: field(&row, 3, "t_start_s", file, line)?,
+                t_end_s: field(&row, 4, "t_end_s", file, line)?,
+            })
+        })
+        .collect()
+}
+
+/// `visible` without the coverage bins (`DEPTH_COVERAGE_BIN_S`) whose middle falls in a
+/// landed stay of that insect: sitting on a flower is not flight time. Returns the bins
+/// left and how many were taken out.
+pub fn flight_bins(
+    visible: &BTreeMap<u32, Vec<i64>>,
+    stays: &[StayRow],
+) -> (BTreeMap<u32, Vec<i64>>, usize) {
+    let mut removed = 0;
+    let flight = visible
+        .iter()
+        .map(|(&id, bins)| {
+            let landed: Vec<&StayRow> = stays
+                .iter()
+                .filter(|s| s.landed && s.trajectory_id == id)
+                .collect();
+            let kept: Vec<i64> = bins
+                .iter()
+                .copied()
+                .filter(|&b| {
+                    let mid = (b as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
+                    !landed
+                        .iter()
+                        .any(|s| s.t_start_s <= mid && mid <= s.t_end_s)
+                })
+                .collect();
+            removed += bins.len() - kept.len();
+            (id, kept)
+        })
+        .collect();
+    (flight, removed)
+}
+
 /// Parses a JSON file's text.
 pub fn parse_json<T: for<'de> Deserialize<'de>>(text: &str, file: &str) -> Result<T> {
     serde_json::from_str(text).map_err(|e| SimError::Read {
@@ -517,7 +589,8 @@ pub struct DepthScore {
     /// |f·b/z − f·b/z_true|, disparity steps (px).
     pub disparity_error_steps: Option<Stats>,
     /// Share of the `visible` flight time bins (`DEPTH_COVERAGE_BIN_S`) with at least one
-    /// point of that insect (`beeline score`: bins in which both cameras saw it).
+    /// point of that insect (`beeline score`: bins in which both cameras saw it, less the
+    /// insect's landed stays of `truth/stays.csv`).
     pub flight_time_covered: f64,
 }
 

@@ -583,6 +583,21 @@ flowers: flowers.yaml\n",
         );
     }
     write_file(&truth.join("visits.csv"), visits_csv.as_bytes())?;
+    let mut stays_csv = String::from("trajectory_id,flower_id,kind,t_start_s,t_end_s\n");
+    for insect in &scene.insects {
+        for stay in insect.stays() {
+            let _ = writeln!(
+                stays_csv,
+                "{},{},{},{:.6},{:.6}",
+                insect.id,
+                world.flowers[stay.flower].id,
+                if stay.landed { "landed" } else { "hover" },
+                stay.start_s,
+                stay.end_s
+            );
+        }
+    }
+    write_file(&truth.join("stays.csv"), stays_csv.as_bytes())?;
     let scene_text = serde_yaml::to_string(params).map_err(|e| SimError::Serialise {
         path: truth.join("scene.yaml"),
         message: e.to_string(),
