@@ -255,6 +255,31 @@ fn event_frame_counts_only_what_both_cameras_see() {
 }
 
 #[test]
+fn a_match_is_one_output_within_3_cm_not_the_nearest_one() {
+    use beeline_sim::score::score_trajectories;
+    // Two insects 1 cm apart for 1 s; two outputs between them that trade places halfway
+    // (2 mm from one insect and 8 mm from the other, then the other way round).
+    let track = |y: &dyn Fn(f64) -> f64| {
+        let t_s: Vec<f64> = (0..=1000).map(|i| i as f64 * 1e-3).collect();
+        Track {
+            xyz_m: t_s.iter().map(|&t| [t, y(t), 1.0]).collect(),
+            t_s,
+        }
+    };
+    let truth: Tracks = BTreeMap::from([(0, track(&|_| 0.0)), (1, track(&|_| 0.01))]);
+    let output: Tracks = BTreeMap::from([
+        (5, track(&|t| if t < 0.5 { 0.002 } else { 0.008 })),
+        (6, track(&|t| if t < 0.5 { 0.008 } else { 0.002 })),
+    ]);
+    let s = score_trajectories(&truth, &output);
+    // Each output stays within 3 cm of both insects all the time: both are matched (the
+    // issue's definition); the nearest output changes halfway for each: a switch each, and
+    // neither has one nearest output over 80 % of its time.
+    assert_eq!((s.matched, s.matched_nearest), (2, 0));
+    assert_eq!(s.identity_switches, 2);
+}
+
+#[test]
 fn visits_split_trajectories_and_missing_markers() {
     use beeline_sim::score::{
         parse_visits, score_markers, score_trajectories, score_visits, ResultMarkers, TruthMarker,

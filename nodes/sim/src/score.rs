@@ -673,8 +673,13 @@ pub struct TrajectoriesScore {
     pub true_count: usize,
     /// Output trajectories.
     pub output_count: usize,
-    /// True trajectories matched (≥80 % of the duration by one output within 3 cm).
+    /// True trajectories matched: one output lies within 3 cm of it over ≥ 80 % of its
+    /// (observable) duration, the definition.
     pub matched: usize,
+    /// True trajectories whose *nearest* output within 3 cm is one and the same over ≥ 80 %
+    /// of their duration (stricter: where two insects are within 3 cm of each other, an
+    /// output near both covers only the one it is nearer to).
+    pub matched_nearest: usize,
     /// matched / true_count.
     pub match_rate: f64,
     /// True trajectories whose covering output id changes along the way.
@@ -718,6 +723,7 @@ pub fn score_trajectories_observed(
     output: &Tracks,
 ) -> TrajectoriesScore {
     let mut matched = 0;
+    let mut matched_nearest = 0;
     let mut switches = 0;
     let mut scored = 0;
     let mut best_of: Vec<u32> = Vec::new();
@@ -735,17 +741,22 @@ pub fn score_trajectories_observed(
         }
         scored += 1;
         let mut covered_by: BTreeMap<u32, usize> = BTreeMap::new();
+        let mut within: BTreeMap<u32, usize> = BTreeMap::new();
         let mut last_id: Option<u32> = None;
         let mut switched = false;
         for (i, (t, p)) in track.t_s.iter().zip(&track.xyz_m).enumerate() {
             if !seen(i) {
                 continue;
             }
-            let nearest = output
+            let near: Vec<(u32, f64)> = output
                 .iter()
                 .filter_map(|(&id, o)| o.at(*t).map(|q| (id, dist(&q, p))))
                 .filter(|&(_, d)| d <= TRAJECTORY_MATCH_RADIUS_M)
-                .min_by(|a, b| a.1.total_cmp(&b.1));
+                .collect();
+            for &(id, _) in &near {
+                *within.entry(id).or_default() += 1;
+            }
+            let nearest = near.into_iter().min_by(|a, b| a.1.total_cmp(&b.1));
             if let Some((id, _)) = nearest {
                 *covered_by.entry(id).or_default() += 1;
                 if last_id.is_some_and(|l| l != id) {
@@ -763,9 +774,15 @@ pub fn score_trajectories_observed(
             });
         if let Some((id, c)) = best {
             if c as f64 >= TRAJECTORY_MATCH_COVERAGE * n as f64 {
-                matched += 1;
+                matched_nearest += 1;
             }
             best_of.push(id);
+        }
+        if within
+            .values()
+            .any(|&c| c as f64 >= TRAJECTORY_MATCH_COVERAGE * n as f64)
+        {
+            matched += 1;
         }
         if switched {
             switches += 1;
@@ -809,6 +826,7 @@ pub fn score_trajectories_observed(
         true_count: scored,
         output_count: output.len(),
         matched,
+        matched_nearest,
         match_rate: ratio(matched, scored),
         identity_switches: switches,
         merges,
@@ -1055,10 +1073,11 @@ impl ScoreReport {
                     row(
                         &format!("{prefix}: matched"),
                         format!(
-                            "{}/{} ({:.1} %){}",
+                            "{}/{} ({:.1} %; nearest output: {}){}",
                             t.matched,
                             t.true_count,
                             t.match_rate * 100.0,
+                            t.matched_nearest,
                             if t.unobservable > 0 {
                                 format!(", {} not observable", t.unobservable)
                             } else {
