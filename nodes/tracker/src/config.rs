@@ -63,6 +63,16 @@ pub const STILL_MIN_POINTS_PER_S: f64 = f64::INFINITY;
 /// 83 outputs, all spurious; no output mostly within 3 cm of an insect, on those or the
 /// default or small sessions, is above 2.9 m/s).
 pub const MAX_MEDIAN_SPEED_M_S: f64 = 6.0;
+/// A trajectory shorter than this (s) is dropped too when the 95th percentile of its
+/// curve's speeds is above `MAX_MEDIAN_SPEED_M_S`: short clutter clusters in strong wind
+/// jitter between plant parts (0.1-0.8 s, 95th percentiles of 8.5-14 m/s: 5 of the 45
+/// outputs of the default preset's seeds 601-603 in strong wind, all spurious), while a
+/// short insect flight is smooth (under 1 s, every output within 3 cm of an insect on
+/// those, the default and the 1 Hz/px noise sessions is at most 3.6 m/s). Longer
+/// trajectories keep the median rule alone: a held rest, or a take-off first seen some
+/// centimetres from where the insect sat, puts a few fast samples in a real insect's curve
+/// (up to 18 m/s at the 95th percentile on the default preset).
+pub const SHORT_TRAJECTORY_S: f64 = 1.0;
 
 /// Parameters of the tracker node (see the README's table).
 #[derive(Debug, Clone, PartialEq)]
@@ -95,6 +105,7 @@ impl Default for TrackerConfig {
                 still_extent_m: STILL_EXTENT_M,
                 still_min_points_per_s: STILL_MIN_POINTS_PER_S,
                 max_median_speed_m_s: MAX_MEDIAN_SPEED_M_S,
+                short_trajectory_s: SHORT_TRAJECTORY_S,
                 unseen_motion_ms: UNSEEN_MOTION_MS,
                 unseen_max_speed_mod_per_ms: UNSEEN_MAX_SPEED_MOD_PER_MS,
             },
@@ -190,6 +201,7 @@ impl TrackerConfig {
             still_extent_m: d.segment.still_extent_m,
             still_min_points_per_s: d.segment.still_min_points_per_s,
             max_median_speed_m_s: d.segment.max_median_speed_m_s,
+            short_trajectory_s: d.segment.short_trajectory_s,
             unseen_motion_ms: d.segment.unseen_motion_ms,
             unseen_max_speed_mod_per_ms: d.segment.unseen_max_speed_mod_per_ms,
         };

@@ -40,6 +40,9 @@ pub struct Tracker {
     next_id: u32,
     /// Trajectories with a faster median speed (m/s) are dropped after the curve stage.
     max_median_speed_m_s: f64,
+    /// Trajectories shorter than this (s) are dropped when their 95th-percentile speed is
+    /// above `max_median_speed_m_s`.
+    short_trajectory_s: f64,
     /// Points dropped after the curve stage (too fast for an insect).
     drops: Drops,
     gap_ns: i64,
@@ -118,6 +121,7 @@ impl Tracker {
             unseen_motion_ms: segment.unseen_motion_ms,
             unseen_max_speed_mod_per_ms: segment.unseen_max_speed_mod_per_ms,
             max_median_speed_m_s: segment.max_median_speed_m_s,
+            short_trajectory_s: segment.short_trajectory_s,
             segmenter: Segmenter::new(segment),
             smoother: CurveSmoother::new(curve)?,
             pending: Vec::new(),
@@ -273,7 +277,10 @@ impl Tracker {
             .into_iter()
             .filter_map(|(track, _)| {
                 let points = self.smoother.curve(&track.samples);
-                if median_speed_m_s(&points) > self.max_median_speed_m_s {
+                let duration_s = (track.end_ns - track.start_ns) as f64 * 1e-9;
+                let jittery = duration_s < self.short_trajectory_s
+                    && speed_quantile_m_s(&points, 0.95) > self.max_median_speed_m_s;
+                if jittery || speed_quantile_m_s(&points, 0.5) > self.max_median_speed_m_s {
                     self.drops.fast_track_points += track.raw_point_count;
                     return None;
                 }
@@ -291,11 +298,12 @@ impl Tracker {
     }
 }
 
-/// The median of the curve's speeds (m/s; 0 for an empty curve).
-fn median_speed_m_s(points: &[CurvePoint]) -> f64 {
+/// The `quantile` (0.5: the median) of the curve's speeds (m/s; 0 for an empty curve).
+fn speed_quantile_m_s(points: &[CurvePoint], quantile: f64) -> f64 {
     let mut speeds: Vec<f64> = points.iter().map(|p| p.speed_m_s).collect();
     speeds.sort_by(f64::total_cmp);
-    speeds.get(speeds.len() / 2).copied().unwrap_or(0.0)
+    let k = ((speeds.len() as f64 * quantile) as usize).min(speeds.len().saturating_sub(1));
+    speeds.get(k).copied().unwrap_or(0.0)
 }
 
 #[cfg(test)]
@@ -415,6 +423,49 @@ mod tests {
         closed_track(samples, 10_000, at, at)
     }
 
+    /// A track of `slices` 3 ms slices from `start_s` moving at 2.7 m/s, that jumps 20 cm
+    /// aside for 8 slices in every 64 (a clutter cluster whose per-slice means jump
+    /// between two plant parts now and then).
+    fn jumpy(slices: usize, start_s: f64) -> RawTrack {
+        let samples = (0..slices)
+            .map(|k| curve::Sample {
+                t_ns: ((start_s + k as f64 * 0.003) * 1e9) as i64,
+                position_m: [k as f64 * 0.008, if k % 64 < 8 { 0.2 } else { 0.0 }, 1.0],
+            })
+            .collect::<Vec<_>>();
+        let at = [start_s * 1000.0, 0.0, 600.0];
+        closed_track(samples, 10_000, at, at)
+    }
+
+    #[test]
+    fn a_short_trajectory_that_jitters_faster_than_an_insect_is_dropped() {
+        let short_s = crate::config::SHORT_TRAJECTORY_S;
+        let limit = crate::config::MAX_MEDIAN_SPEED_M_S;
+        // Without the rule: a 0.3 s and a 2 s jumpy track both come out, slow at the
+        // median, far faster than an insect at the 95th percentile.
+        let mut config = crate::TrackerConfig::default();
+        config.segment.short_trajectory_s = 0.0;
+        let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
+        let out = tracker.release(vec![jumpy(100, 0.0), jumpy(667, 10.0)], true);
+        assert_eq!(out.len(), 2, "{} trajectories", out.len());
+        for t in &out {
+            let (median, p95) = (
+                speed_quantile_m_s(&t.points, 0.5),
+                speed_quantile_m_s(&t.points, 0.95),
+            );
+            assert!(median < limit && p95 > limit, "median {median}, p95 {p95}");
+        }
+        // With it the short one (under SHORT_TRAJECTORY_S) is dropped and counted; the
+        // long one stays (a real insect's held rest puts fast samples in its curve too).
+        let config = crate::TrackerConfig::default();
+        assert!(0.3 < short_s && 2.0 > short_s);
+        let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
+        let out = tracker.release(vec![jumpy(100, 0.0), jumpy(667, 10.0)], true);
+        assert_eq!(out.len(), 1, "{} trajectories", out.len());
+        assert_eq!(out[0].start_ns, 10_000_000_000);
+        assert_eq!(tracker.take_drops().fast_track_points, 10_000);
+    }
+
     #[test]
     fn a_trajectory_faster_than_an_insect_is_dropped_and_counted() {
         let config = crate::TrackerConfig::default();
@@ -424,7 +475,7 @@ mod tests {
         // or plant parts.
         let out = tracker.release(vec![wandering(0.006, 0.0), wandering(0.1, 2.0)], true);
         assert_eq!(out.len(), 1, "{} trajectories", out.len());
-        let median = median_speed_m_s(&out[0].points);
+        let median = speed_quantile_m_s(&out[0].points, 0.5);
         assert!(
             median < crate::config::MAX_MEDIAN_SPEED_M_S / 2.0,
             "median speed {median}"
@@ -437,7 +488,7 @@ mod tests {
         let mut tracker = Tracker::new(config.segment, config.curve).unwrap();
         let out = tracker.release(vec![wandering(0.006, 0.0), wandering(0.1, 2.0)], true);
         assert_eq!(out.len(), 2, "{} trajectories", out.len());
-        let median = median_speed_m_s(&out[1].points);
+        let median = speed_quantile_m_s(&out[1].points, 0.5);
         assert!(
             median > 2.0 * crate::config::MAX_MEDIAN_SPEED_M_S,
             "median speed {median}"

@@ -64,6 +64,8 @@ pub struct SegmentParams {
     /// across the scene (wrong-disparity points along a line of sight, plant parts
     /// taken in turn), not an insect: dropped after the curve stage.
     pub max_median_speed_m_s: f64,
+    /// ...and trajectories shorter than this (s) whose 95th-percentile speed is above it.
+    pub short_trajectory_s: f64,
     /// A track that begins after another went quiet continues it if the two, run on
     /// along their end / first velocities for up to this long (ms), come within
     /// `rejoin_radius_mod` (the end of a landing and the start of a take-off are not
