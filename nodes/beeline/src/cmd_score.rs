@@ -6,8 +6,8 @@ use beeline_msgs::ros::EventPacket;
 use beeline_runtime::bag::BagReader;
 use beeline_sim::score::{
     attribute_depth_point, count_segmentation, flight_bins, parse_stays, read_optional,
-    score_depth, score_files, segmentation_score, DepthSample, EventKey, Part, ScoreReport,
-    StayRow, Tracks, DEPTH_COVERAGE_BIN_S,
+    score_depth, score_files, segmentation_score, stay_at, DepthSample, EventKey, Part,
+    ScoreReport, StayRow, Tracks, DEPTH_COVERAGE_BIN_S,
 };
 use beeline_sim::{Label, SourceClass};
 use clap::Args;
@@ -231,12 +231,7 @@ fn depth_coverage(
             if bin_speed_mps(truth_event, *id, *bin).is_some_and(|v| v < SLOW_SPEED_MPS) {
                 slow += 1;
             }
-            let mid = (*bin as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
-            if let Some(stay) = stays
-                .into_iter()
-                .flatten()
-                .find(|s| s.trajectory_id == *id && s.t_start_s <= mid && mid <= s.t_end_s)
-            {
+            if let Some(stay) = stays.and_then(|s| stay_at(s, *id, *bin)) {
                 if stay.landed {
                     landed += 1;
                 } else {

@@ -337,6 +337,15 @@ pub fn parse_stays(text: &str, file: &str) -> Result<Vec<StayRow>> {
         .collect()
 }
 
+/// The stay of insect `id` in which the middle of coverage bin `bin`
+/// (`DEPTH_COVERAGE_BIN_S`) falls, if any.
+pub fn stay_at(stays: &[StayRow], id: u32, bin: i64) -> Option<&StayRow> {
+    let mid = (bin as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
+    stays
+        .iter()
+        .find(|s| s.trajectory_id == id && s.t_start_s <= mid && mid <= s.t_end_s)
+}
+
 /// `visible` without the coverage bins (`DEPTH_COVERAGE_BIN_S`) whose middle falls in a
 /// landed stay of that insect: sitting on a flower is not flight time. Returns the bins
 /// left and how many were taken out.
@@ -348,19 +357,10 @@ pub fn flight_bins(
     let flight = visible
         .iter()
         .map(|(&id, bins)| {
-            let landed: Vec<&StayRow> = stays
-                .iter()
-                .filter(|s| s.landed && s.trajectory_id == id)
-                .collect();
             let kept: Vec<i64> = bins
                 .iter()
                 .copied()
-                .filter(|&b| {
-                    let mid = (b as f64 + 0.5) * DEPTH_COVERAGE_BIN_S;
-                    !landed
-                        .iter()
-                        .any(|s| s.t_start_s <= mid && mid <= s.t_end_s)
-                })
+                .filter(|&b| !stay_at(stays, id, b).is_some_and(|s| s.landed))
                 .collect();
             removed += bins.len() - kept.len();
             (id, kept)
